@@ -1,0 +1,124 @@
+# marg-firmware: firmware for an Arduino Uno + MPU9250 + SSD1306, its simulated board and tests.
+#
+#   make            firmware ELF/HEX (avr-gcc -Os), prints flash and static RAM use
+#   make flash PORT=/dev/ttyACM0
+#   make sim        run the firmware on the simulated board, terminal = Serial Monitor
+#   make test       every host unit test and simulated-board test; ends "N passed, N failed"
+#   make bench      measured figures (cycles, bus time, sizes)
+
+FW_VERSION := 0.1.0
+BUILD      := build
+AVR_DIR    := $(BUILD)/avr
+HOST_DIR   := $(BUILD)/host
+SIM_DIR    := $(BUILD)/sim
+
+PORT       ?= /dev/ttyACM0
+FLASH_MAX  := 32256
+SRAM_MAX   := 1536
+
+WARN := -std=c99 -Wall -Wextra -Wshadow -Wundef -Wstrict-prototypes -Wmissing-prototypes \
+        -Wdouble-promotion -Wcast-align -Wwrite-strings -Werror
+
+CORE_SRC := $(wildcard src/*.c)
+FW_SRC   := $(wildcard firmware/*.c)
+SIM_SRC  := $(wildcard sim/*.c)
+TEST_SRC := $(wildcard test/test_*.c)
+FAKE_SRC := $(wildcard test/fakes/*.c)
+
+# ---------------------------------------------------------------- AVR firmware
+AVR_CC      := avr-gcc
+AVR_CFLAGS  := -mmcu=atmega328p -DF_CPU=16000000UL -DFW_VERSION=\"$(FW_VERSION)\" -Os \
+               -ffunction-sections -fdata-sections -fshort-enums $(WARN) -Iinclude -Ifirmware
+AVR_LDFLAGS := -mmcu=atmega328p -Wl,--gc-sections \
+               -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000 -lm
+AVR_OBJ     := $(patsubst %.c,$(AVR_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
+ELF         := $(AVR_DIR)/marg.elf
+HEX         := $(AVR_DIR)/marg.hex
+
+.PHONY: all firmware flash sim test bench host sim-build deps-build deps-sim clean size
+
+all: firmware
+
+firmware: $(HEX) size
+
+$(AVR_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
+	@mkdir -p $(dir $@)
+	$(AVR_CC) $(AVR_CFLAGS) -c $< -o $@
+
+$(ELF): $(AVR_OBJ)
+	$(AVR_CC) $(AVR_LDFLAGS) $^ -o $@ -lm
+
+$(HEX): $(ELF)
+	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
+
+size: $(ELF)
+	@tools/size_check.sh $(ELF) $(FLASH_MAX) $(SRAM_MAX)
+
+flash: $(HEX)
+	avrdude -c arduino -p m328p -b 115200 -P $(PORT) -D -U flash:w:$(HEX):i
+
+# ---------------------------------------------------------------- host build of the core
+HOST_CC     := gcc
+HOST_CFLAGS := $(WARN) -g -O1 -Iinclude -Itest -Itest/fakes -Isim -DFW_VERSION=\"$(FW_VERSION)\" \
+               -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+HOST_LDLIBS := -fsanitize=address,undefined -lm
+HOST_CORE   := $(patsubst %.c,$(HOST_DIR)/%.o,$(CORE_SRC))
+HOST_FAKES  := $(patsubst %.c,$(HOST_DIR)/%.o,$(FAKE_SRC))
+HOST_TESTS  := $(patsubst test/%.c,$(HOST_DIR)/%,$(TEST_SRC))
+
+$(HOST_DIR)/%.o: %.c $(wildcard include/*.h src/*.h test/*.h test/fakes/*.h)
+	@mkdir -p $(dir $@)
+	$(HOST_CC) $(HOST_CFLAGS) -c $< -o $@
+
+$(HOST_DIR)/test_%: $(HOST_DIR)/test/test_%.o $(HOST_DIR)/test/unit.o $(HOST_CORE) $(HOST_FAKES)
+	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
+
+# the device model's core has no simavr dependency: it is unit-tested on the host too
+$(HOST_DIR)/test_sim_model: $(HOST_DIR)/test/test_sim_model.o $(HOST_DIR)/test/unit.o \
+                            $(HOST_DIR)/sim/mpu9250_model.o
+	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
+
+$(HOST_DIR)/sim/mpu9250_model.o: sim/mpu9250_model.c sim/mpu9250_model.h
+	@mkdir -p $(dir $@)
+	$(HOST_CC) $(HOST_CFLAGS) -Isim -c $< -o $@
+
+host: $(HOST_TESTS)
+
+# ---------------------------------------------------------------- simulated board
+SIM_CC      := gcc
+SIM_CFLAGS  := $(WARN) -std=gnu99 -Wno-strict-prototypes -g -O2 -Isim \
+               -I/usr/include/simavr -I/usr/include/simavr/parts -Wno-missing-field-initializers
+SIM_LDLIBS  := -lsimavrparts -lsimavr -lpng -lutil -lm -lpthread
+SIM_OBJ     := $(patsubst %.c,$(SIM_DIR)/%.o,$(SIM_SRC))
+SIM_BIN     := $(SIM_DIR)/marg-sim
+
+$(SIM_DIR)/%.o: %.c $(wildcard sim/*.h)
+	@mkdir -p $(dir $@)
+	$(SIM_CC) $(SIM_CFLAGS) -c $< -o $@
+
+$(SIM_BIN): $(SIM_OBJ)
+	$(SIM_CC) $^ -o $@ $(SIM_LDLIBS)
+
+sim-build: $(SIM_BIN)
+
+SCENARIO ?= sim/scenarios/default.scn
+sim: deps-sim
+	@$(MAKE) --no-print-directory firmware sim-build
+	$(SIM_BIN) --interactive --scenario $(SCENARIO) --png $(BUILD)/oled.png $(SIMFLAGS) $(ELF)
+
+# ---------------------------------------------------------------- tests and figures
+deps-build:
+	@tools/deps.sh build
+deps-sim:
+	@tools/deps.sh sim
+
+test: deps-sim
+	@$(MAKE) --no-print-directory firmware host sim-build
+	@tools/run_tests.sh $(HOST_DIR) $(SIM_BIN) $(ELF)
+
+bench: deps-sim
+	@$(MAKE) --no-print-directory firmware sim-build
+	@tools/bench.sh $(SIM_BIN) $(ELF)
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,16 @@
+/**
+ * @file board.h
+ * @brief Arduino Uno wiring (PROTOCOL.md "Board wiring").
+ *
+ *   SDA / SCL   A4 / A5   PC4 / PC5   400 kHz, MPU9250 0x68, SSD1306 0x3C
+ *   MPU INT     D2        PD2 (INT0)  data-ready, active high, push-pull
+ *   serial      D0 / D1   PD0 / PD1   USART0, 115200 8N1
+ */
+#ifndef BOARD_H
+#define BOARD_H
+
+#define BOARD_INT_SETTLE_MS 20u   /**< no INT edge within this after set-up: poll instead */
+#define BOARD_POLL_PERIOD_MS 1u   /**< polling interval without the INT line (1 kHz ODR) */
+#define BOARD_READ_LIMIT_MS 3u    /**< a background burst taking longer is aborted */
+
+#endif /* BOARD_H */

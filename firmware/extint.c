@@ -1,0 +1,59 @@
+/**
+ * @file extint.c
+ * @brief INT0 (PD2, Uno D2) on the rising edge of the MPU9250's data-ready pulse
+ * (DS "External Interrupts", HARDWARE.md 6.4).
+ */
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+
+#include "extint.h"
+
+static volatile bool s_edge;
+static volatile uint16_t s_count;
+
+void extint_init(void)
+{
+    /* Input without pull-up: the MPU's INT pin is push-pull (HARDWARE.md 6.4). */
+    DDRD &= (uint8_t)~_BV(DDD2);
+    PORTD &= (uint8_t)~_BV(PORTD2);
+
+    /* DS EICRA: disable INT0 while changing ISC0x (a change can raise a false request), then
+     * clear INTF0 by writing 1 before enabling. ISC01:ISC00 = 11: rising edge. */
+    EIMSK &= (uint8_t)~_BV(INT0);
+    EICRA = (uint8_t)((EICRA & (uint8_t)~(_BV(ISC01) | _BV(ISC00))) | _BV(ISC01) | _BV(ISC00));
+    EIFR = _BV(INTF0);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        s_edge = false;
+        s_count = 0u;
+    }
+    EIMSK |= _BV(INT0);
+}
+
+bool extint_take(void)
+{
+    bool v;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        v = s_edge;
+        s_edge = false;
+    }
+    return v;
+}
+
+uint16_t extint_count(void)
+{
+    uint16_t n;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        n = s_count;
+    }
+    return n;
+}
+
+ISR(INT0_vect)
+{
+    s_edge = true;
+    const uint16_t n = s_count;
+    if (n != UINT16_MAX) {
+        s_count = (uint16_t)(n + 1u);
+    }
+}

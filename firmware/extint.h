@@ -1,0 +1,19 @@
+/**
+ * @file extint.h
+ * @brief INT0 on PD2 (Uno D2): the MPU9250's data-ready line, rising edge.
+ */
+#ifndef EXTINT_H
+#define EXTINT_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+void extint_init(void);
+
+/** @brief True (once) if a rising edge arrived since the last call. */
+bool extint_take(void);
+
+/** @brief Number of edges seen since boot (saturates); 0 means the line may not be wired. */
+uint16_t extint_count(void);
+
+#endif /* EXTINT_H */

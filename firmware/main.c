@@ -1,0 +1,182 @@
+/**
+ * @file main.c
+ * @brief Binds the portable core to the ATmega328P: set-up, then a loop that never blocks for
+ * long: serial bytes to the command parser, IMU bursts in the background on data-ready (or by
+ * polling when the INT line is not wired), data records when due.
+ */
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <stdbool.h>
+
+#include <avr/avr_mcu_section.h>
+
+#include "app.h"
+#include "board.h"
+#include "display.h"
+#include "extint.h"
+#include "mpu9250.h"
+#include "nvm.h"
+#include "pgm.h"
+#include "term.h"
+#include "timebase.h"
+#include "twi.h"
+#include "uart.h"
+#include "wdt.h"
+
+/* Tells simavr the MCU and clock (SIMAVR.md "Building against it"); kept out of flash by the
+ * linker script's .mmcu section address. */
+AVR_MCU(F_CPU, "atmega328p");
+
+static void delay_ms_kicking(void *ctx, uint16_t ms)
+{
+    (void)ctx;
+    while (ms > 0u) {
+        wdt_kick();
+        timebase_delay_ms(1u);
+        ms--;
+    }
+}
+
+static const i2c_bus_t bus = { twi_transfer, delay_ms_kicking, 0 };
+static mpu9250_t imu;
+static app_t app;
+static display_t display;
+
+static const char *reset_name_P(reset_cause_t cause)
+{
+    switch (cause) {
+    case RESET_POWER:
+        return PSTR("power");
+    case RESET_BROWNOUT:
+        return PSTR("brownout");
+    case RESET_WDT:
+        return PSTR("wdt");
+    default:
+        return PSTR("external");
+    }
+}
+
+static cal_status_t stored_cal_status(void)
+{
+    uint8_t first = 0xFFu;
+    nvm_read(0u, &first, 1u);
+    /* A blank EEPROM reads 0xFF. No record format is defined yet: anything else is invalid. */
+    return (first == 0xFFu) ? CAL_NONE : CAL_INVALID;
+}
+
+static void uart_sink(char c)
+{
+    uart_putc(c);
+}
+
+/* Background IMU reads: one burst from INT_STATUS per data-ready. */
+typedef struct {
+    bool polling;           /* the INT line gave no edge: read on a timer instead */
+    bool busy;              /* a burst is running */
+    uint32_t started_ms;
+    uint32_t last_poll_ms;
+    uint8_t reg;
+    uint8_t buf[MPU9250_BURST_LEN];
+} reader_t;
+
+static reader_t reader;
+
+static void reader_step(uint32_t now)
+{
+    if (imu.imu == IMU_NONE) {
+        return;
+    }
+    if (reader.busy) {
+        if (twi_is_busy()) {
+            if (now - reader.started_ms > BOARD_READ_LIMIT_MS) {
+                (void)twi_wait();  /* bounded: aborts and resets the TWI on time-out */
+                reader.busy = false;
+            }
+            return;
+        }
+        reader.busy = false;
+        if (twi_result() == STATUS_OK) {
+            mpu9250_raw_t raw;
+            mpu9250_decode(&imu, reader.buf, &raw);
+            if (raw.fresh) {
+                app_on_sample(&app, &raw);
+            }
+        }
+        return;
+    }
+    bool due;
+    if (reader.polling) {
+        due = (now - reader.last_poll_ms) >= BOARD_POLL_PERIOD_MS;
+    } else {
+        due = extint_take();
+    }
+    if (due && !twi_is_busy()) {
+        reader.reg = 0x3Au;  /* INT_STATUS, first byte of the burst */
+        if (twi_start(MPU9250_ADDR, &reader.reg, 1u, reader.buf, mpu9250_burst_len(&imu)) ==
+            STATUS_OK) {
+            reader.busy = true;
+            reader.started_ms = now;
+            reader.last_poll_ms = now;
+        }
+    }
+}
+
+int main(void)
+{
+    timebase_init();
+    uart_init();
+    extint_init();
+    twi_init();
+    sei();
+    wdt_start();
+    term_init(uart_sink);
+
+    term_puts_P(PSTR("# marg-firmware " FW_VERSION ": MPU9250 + SSD1306 on an Arduino Uno"));
+    term_eol();
+
+    status_t st = mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT);
+    if (st != STATUS_OK) {
+        imu.imu = IMU_NONE;
+        if (st == STATUS_TIMEOUT || st == STATUS_BUS) {
+            (void)twi_recover();
+        }
+    }
+    display_init(&display, &bus);
+
+    app_init(&app, &imu, stored_cal_status(), 0.0f);
+    app_report_boot(&app, reset_name_P(wdt_reset_cause()));
+    if (imu.imu == IMU_NONE) {
+        term_puts_P(PSTR("# no IMU answered at 0x68: check SDA (A4), SCL (A5), power and GND"));
+        term_eol();
+    } else if (!imu.has_mag) {
+        term_puts_P(PSTR("# no AK8963 magnetometer: running without heading"));
+        term_eol();
+    }
+    display_show_boot(&display, &imu, app.cal);
+
+    /* Data-ready: wait a little for the first INT edges; none means the line is not wired. */
+    if (imu.imu != IMU_NONE) {
+        const uint32_t t0 = timebase_ms();
+        while (extint_count() == 0u && (timebase_ms() - t0) < BOARD_INT_SETTLE_MS) {
+            wdt_kick();
+        }
+        reader.polling = (extint_count() == 0u);
+        if (reader.polling) {
+            term_puts_P(PSTR("# no data-ready pulses on D2: polling the IMU instead"));
+            term_eol();
+        }
+    }
+    term_puts_P(PSTR("# type 'help' for the commands"));
+    term_eol();
+
+    for (;;) {
+        wdt_kick();
+        int16_t c;
+        while ((c = uart_getc()) >= 0) {
+            app_feed_byte(&app, (uint8_t)c);
+        }
+        const uint32_t now = timebase_ms();
+        reader_step(now);
+        app_tick(&app, now);
+    }
+}

@@ -1,0 +1,87 @@
+/**
+ * @file timebase.c
+ * @brief 1 ms tick from Timer0 in CTC mode: 16 MHz / 64 / (249 + 1) = 1000 Hz exactly
+ * (DS "8-bit Timer/Counter0", CTC mode; HARDWARE.md 6.3).
+ */
+#include <stdbool.h>
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+#include <util/delay.h>
+
+#include "timebase.h"
+
+/* f = F_CPU / (N * (1 + OCR0A)) with N = 64 (HARDWARE.md 6.3). */
+#define TIMEBASE_OCR0A    249u
+#define TIMEBASE_US_PER_TICK 4u  /* 64 / 16 MHz */
+#define TIMEBASE_US_PER_MS   1000u
+
+static volatile uint32_t s_ms;
+
+void timebase_init(void)
+{
+    TCCR0B = 0u;  /* stop while configuring */
+    TIMSK0 = 0u;
+    TCNT0 = 0u;
+    TCCR0A = _BV(WGM01);  /* CTC, TOP = OCR0A */
+    OCR0A = TIMEBASE_OCR0A;
+    TIFR0 = _BV(OCF0A);   /* a flag is cleared by writing 1 (DS TIFR0) */
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        s_ms = 0u;
+    }
+    TIMSK0 = _BV(OCIE0A);
+    TCCR0B = (uint8_t)(_BV(CS01) | _BV(CS00));  /* clk / 64 */
+}
+
+uint32_t timebase_ms(void)
+{
+    uint32_t ms;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        ms = s_ms;
+    }
+    return ms;
+}
+
+uint32_t timebase_us(void)
+{
+    uint32_t ms;
+    uint8_t ticks;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        ms = s_ms;
+        ticks = TCNT0;
+        /* A compare match whose ISR has not run yet (interrupts were off, or the match came
+         * while in this block): the counter has restarted from 0 but s_ms is one short. The
+         * flag is tested after reading TCNT0, so the match may have come just after that read
+         * (ticks = 249): read TCNT0 again, which now belongs to the new millisecond. */
+        if ((TIFR0 & _BV(OCF0A)) != 0u) {
+            ticks = TCNT0;
+            ms++;
+        }
+    }
+    /* Wraps every 2^32 us (71.6 min); differences in uint32_t stay right across the wrap. */
+    return ms * TIMEBASE_US_PER_MS + (uint16_t)ticks * TIMEBASE_US_PER_TICK;
+}
+
+/** True when the tick advances: Timer0 clocked, its interrupt enabled, interrupts on. */
+static bool timebase_is_running(void)
+{
+    return ((TCCR0B & (uint8_t)(_BV(CS02) | _BV(CS01) | _BV(CS00))) != 0u) &&
+           ((TIMSK0 & _BV(OCIE0A)) != 0u) && ((SREG & _BV(SREG_I)) != 0u);
+}
+
+void timebase_delay_ms(uint16_t ms)
+{
+    if (!timebase_is_running()) {
+        /* The tick is frozen: count cycles instead, so the wait still ends. */
+        while (ms != 0u) {
+            _delay_ms(1);
+            --ms;
+        }
+        return;
+    }
+    const uint32_t start = timebase_us();
+    const uint32_t span = (uint32_t)ms * TIMEBASE_US_PER_MS;
+    while ((timebase_us() - start) < span) {
+    }
+}

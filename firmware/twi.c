@@ -1,0 +1,350 @@
+/**
+ * @file twi.c
+ * @brief Interrupt-driven TWI master (ATmega328P DS "2-wire Serial Interface", HARDWARE.md 5).
+ *
+ * The transfer runs as a state machine in TWI_vect. Each phase accepts only the status codes the
+ * datasheet lists for it (DS Tables "Status codes for Master Transmitter Mode" and "... Master
+ * Receiver Mode", HARDWARE.md 5.2); anything else ends the transfer with STATUS_BUS. Every end,
+ * good or bad, writes TWSTO|TWINT: a STOP on the bus after success or NACK, and for arbitration
+ * lost (0x38) or bus error (0x00) the datasheet's "release the lines, no STOP sent" action.
+ *
+ * Interrupt-driven rather than polled because simavr 1.6 never clears TWINT when 1 is written to
+ * it (SIMAVR.md, TWI bug 1), while each new status still raises a fresh interrupt.
+ */
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+#include <util/delay.h>
+
+#include "twi.h"
+
+/* DS "Bit Rate Generator Unit": SCL = F_CPU / (16 + 2 * TWBR * 4^TWPS); 16 MHz, TWBR = 12,
+ * TWPS = 0 -> 400 kHz (HARDWARE.md 5.1). */
+#define TWI_TWBR_400KHZ 12u
+
+/* TWSR[7:3] is the status, TWSR[1:0] the prescaler (HARDWARE.md 5.1). */
+#define TWI_STATUS_MASK 0xF8u
+
+/* Master status codes (HARDWARE.md 5.2). */
+#define TWI_ST_BUS_ERROR   0x00u
+#define TWI_ST_START       0x08u
+#define TWI_ST_RESTART     0x10u
+#define TWI_ST_MT_SLA_ACK  0x18u
+#define TWI_ST_MT_SLA_NACK 0x20u
+#define TWI_ST_MT_DATA_ACK 0x28u
+#define TWI_ST_MT_DATA_NACK 0x30u
+#define TWI_ST_ARB_LOST    0x38u
+#define TWI_ST_MR_SLA_ACK  0x40u
+#define TWI_ST_MR_SLA_NACK 0x48u
+#define TWI_ST_MR_DATA_ACK 0x50u
+#define TWI_ST_MR_DATA_NACK 0x58u
+
+/* TWCR values. TWIE stays set while the TWI is enabled so that a bus error seen while idle is
+ * also released by the ISR instead of leaving TWINT set. */
+#define TWI_CR_IDLE  ((uint8_t)(_BV(TWEN) | _BV(TWIE)))
+#define TWI_CR_GO    ((uint8_t)(TWI_CR_IDLE | _BV(TWINT)))
+#define TWI_CR_ACK   ((uint8_t)(TWI_CR_GO | _BV(TWEA)))
+#define TWI_CR_START ((uint8_t)(TWI_CR_GO | _BV(TWSTA)))
+#define TWI_CR_STOP  ((uint8_t)(TWI_CR_GO | _BV(TWSTO)))
+
+/* Wait bound: one byte is 9 SCL periods = 9 * (16 + 2 * 12) = 360 CPU cycles = 22.5 us at
+ * 400 kHz. Allow 4x that per byte (slow slaves, clock stretching, START/STOP set-up) plus a
+ * fixed 1 ms. Longest transfer: 255 + 255 data bytes + 2 address bytes -> 47.1 ms. */
+#define TWI_WAIT_US_PER_BYTE 90u
+#define TWI_WAIT_MARGIN_US   1000u
+#define TWI_WAIT_STEP_US     2u
+
+/* After TWSTO the TWI clears it once the STOP is on the bus (DS TWCR description): a few us at
+ * 400 kHz. It can only stay set if a slave holds SCL low. */
+#define TWI_STOP_WAIT_US 100u
+
+/* Bus clear (UM10204 3.1.16, HARDWARE.md 5.3): up to 9 clocks at <= 100 kHz. */
+#define TWI_RECOVER_CLOCKS  9u
+#define TWI_RECOVER_HALF_US 5u
+
+#define TWI_SDA_BIT PINC4
+#define TWI_SCL_BIT PINC5
+
+enum {
+    TWI_PH_IDLE = 0,
+    TWI_PH_START,    /**< START requested, expect 0x08 */
+    TWI_PH_RESTART,  /**< repeated START requested, expect 0x10 */
+    TWI_PH_SLA_W,    /**< SLA+W sent, expect 0x18 / 0x20 */
+    TWI_PH_WRITE,    /**< data byte sent, expect 0x28 / 0x30 */
+    TWI_PH_SLA_R,    /**< SLA+R sent, expect 0x40 / 0x48 */
+    TWI_PH_READ      /**< data byte requested, expect 0x50 (more) / 0x58 (last) */
+};
+
+typedef struct {
+    const uint8_t *wdata;
+    uint8_t *rdata;
+    uint8_t sla_w;     /**< address << 1, R/W bit 0 */
+    uint8_t wlen;
+    uint8_t rlen;
+    uint8_t idx;       /**< bytes done in the current phase (write, then read) */
+    uint8_t phase;     /**< TWI_PH_*; TWI_PH_IDLE = not busy */
+    status_t result;
+    uint16_t errors;
+} twi_state_t;
+
+static volatile twi_state_t s_twi;
+
+/** Called with the ISR or with interrupts off only: ends the transfer. */
+static inline __attribute__((always_inline)) void twi_finish(status_t result)
+{
+    s_twi.result = result;
+    s_twi.phase = TWI_PH_IDLE;
+    if ((result != STATUS_OK) && (s_twi.errors != UINT16_MAX)) {
+        s_twi.errors++;
+    }
+}
+
+void twi_init(void)
+{
+    PRR &= (uint8_t)~_BV(PRTWI);
+    /* No internal pull-ups: they pull to 5 V, the bus is pulled up to 3.3 V (HARDWARE.md 5.4).
+     * One bit per statement so each is a single atomic cbi. */
+    PORTC &= (uint8_t)~_BV(PORTC4);
+    PORTC &= (uint8_t)~_BV(PORTC5);
+    DDRC &= (uint8_t)~_BV(DDC4);
+    DDRC &= (uint8_t)~_BV(DDC5);
+
+    TWCR = 0u;
+    TWSR = 0u;  /* TWPS = 0: prescaler 1 */
+    TWBR = TWI_TWBR_400KHZ;
+    s_twi.phase = TWI_PH_IDLE;
+    s_twi.result = STATUS_OK;
+    TWCR = TWI_CR_IDLE;
+}
+
+status_t twi_start(uint8_t addr, const uint8_t *wdata, uint8_t wlen, uint8_t *rdata,
+                   uint8_t rlen)
+{
+    if (((wlen == 0u) && (rlen == 0u)) || (addr > 0x7Fu) ||
+        ((wlen != 0u) && (wdata == 0)) || ((rlen != 0u) && (rdata == 0))) {
+        return STATUS_ARG;
+    }
+    if (s_twi.phase != TWI_PH_IDLE) {
+        return STATUS_BUSY;
+    }
+
+    /* The previous STOP must be on the bus before the next START is requested. */
+    uint8_t wait_us = TWI_STOP_WAIT_US;
+    while ((TWCR & _BV(TWSTO)) != 0u) {
+        if (wait_us == 0u) {
+            /* SCL held low by a slave: reset the TWI and report a stuck bus. */
+            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+                TWCR = 0u;
+                twi_init();
+                twi_finish(STATUS_BUS);
+            }
+            return STATUS_BUS;
+        }
+        --wait_us;
+        _delay_us(1);
+    }
+
+    s_twi.wdata = wdata;
+    s_twi.rdata = rdata;
+    s_twi.sla_w = (uint8_t)(addr << 1);
+    s_twi.wlen = wlen;
+    s_twi.rlen = rlen;
+    s_twi.idx = 0u;
+    s_twi.result = STATUS_OK;
+    s_twi.phase = TWI_PH_START;
+    TWCR = TWI_CR_START;
+    return STATUS_OK;
+}
+
+bool twi_is_busy(void)
+{
+    return s_twi.phase != TWI_PH_IDLE;
+}
+
+status_t twi_result(void)
+{
+    return s_twi.result;
+}
+
+status_t twi_wait(void)
+{
+    /* A cycle-counted loop rather than timebase_us(): it ends even with Timer0 stopped or
+     * interrupts off. Interrupts can only make each step longer, never shorten the bound. */
+    const uint8_t wlen = s_twi.wlen;
+    const uint8_t rlen = s_twi.rlen;
+    uint16_t bytes = (uint16_t)wlen + rlen;
+    bytes += (wlen != 0u) ? 1u : 0u;  /* SLA+W */
+    bytes += (rlen != 0u) ? 1u : 0u;  /* SLA+R */
+    uint16_t steps = (uint16_t)((bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) /
+                                TWI_WAIT_STEP_US);
+
+    while (s_twi.phase != TWI_PH_IDLE) {
+        if (steps == 0u) {
+            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+                /* Re-check: the ISR may have finished just now. */
+                if (s_twi.phase != TWI_PH_IDLE) {
+                    TWCR = 0u;  /* TWEN = 0 releases SDA and SCL at once */
+                    twi_init();
+                    twi_finish(STATUS_TIMEOUT);
+                }
+            }
+            break;
+        }
+        --steps;
+        _delay_us(TWI_WAIT_STEP_US);
+    }
+    return s_twi.result;
+}
+
+status_t twi_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
+                      uint8_t *rdata, uint8_t rlen)
+{
+    (void)ctx;
+    status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
+    if (st != STATUS_OK) {
+        return st;
+    }
+    return twi_wait();
+}
+
+status_t twi_recover(void)
+{
+    /* TWEN = 0 hands PC4/PC5 back to the port (DS "Overview of the TWI Module"). Open drain by
+     * DDR only: DDR = 1 drives low, DDR = 0 releases; PORT stays 0 so a line is never driven
+     * high into the 3.3 V bus (HARDWARE.md 5.3). */
+    TWCR = 0u;
+    s_twi.phase = TWI_PH_IDLE;
+    PORTC &= (uint8_t)~_BV(PORTC4);
+    PORTC &= (uint8_t)~_BV(PORTC5);
+    DDRC &= (uint8_t)~_BV(DDC4);
+    DDRC &= (uint8_t)~_BV(DDC5);
+    _delay_us(TWI_RECOVER_HALF_US);
+
+    /* A slave stopped in mid-byte holds SDA low; clock it out (UM10204 3.1.16). */
+    for (uint8_t i = 0u; (i < TWI_RECOVER_CLOCKS) && ((PINC & _BV(TWI_SDA_BIT)) == 0u); ++i) {
+        DDRC |= _BV(DDC5);
+        _delay_us(TWI_RECOVER_HALF_US);
+        DDRC &= (uint8_t)~_BV(DDC5);
+        _delay_us(TWI_RECOVER_HALF_US);
+    }
+
+    /* STOP with SCL still released (high): SDA low (seen as a START, which resets every
+     * slave's bit counter), then SDA released (the STOP). Not lowering SCL first avoids a
+     * tenth clock during which a slave-transmitter could drive its next bit and mask the STOP. */
+    DDRC |= _BV(DDC4);
+    _delay_us(TWI_RECOVER_HALF_US);
+    DDRC &= (uint8_t)~_BV(DDC4);
+    _delay_us(TWI_RECOVER_HALF_US);
+
+    const bool sda_high = (PINC & _BV(TWI_SDA_BIT)) != 0u;
+    twi_init();
+    return sda_high ? STATUS_OK : STATUS_BUS;
+}
+
+uint16_t twi_error_count(void)
+{
+    uint16_t n;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        n = s_twi.errors;
+    }
+    return n;
+}
+
+/* Datasheet-strict state machine: each phase accepts only its own status codes. */
+ISR(TWI_vect)
+{
+    const uint8_t code = TWSR & TWI_STATUS_MASK;
+    status_t err = STATUS_BUS;
+
+    switch (s_twi.phase) {
+    case TWI_PH_START:
+        if (code == TWI_ST_START) {
+            if (s_twi.wlen != 0u) {
+                TWDR = s_twi.sla_w;
+                s_twi.phase = TWI_PH_SLA_W;
+            } else {
+                TWDR = (uint8_t)(s_twi.sla_w | 1u);
+                s_twi.phase = TWI_PH_SLA_R;
+            }
+            TWCR = TWI_CR_GO;
+            return;
+        }
+        break;
+
+    case TWI_PH_RESTART:
+        if (code == TWI_ST_RESTART) {
+            TWDR = (uint8_t)(s_twi.sla_w | 1u);
+            s_twi.phase = TWI_PH_SLA_R;
+            TWCR = TWI_CR_GO;
+            return;
+        }
+        break;
+
+    case TWI_PH_SLA_W:
+    case TWI_PH_WRITE: {
+        const uint8_t ack = (s_twi.phase == TWI_PH_SLA_W) ? TWI_ST_MT_SLA_ACK
+                                                          : TWI_ST_MT_DATA_ACK;
+        if (code == ack) {
+            const uint8_t i = s_twi.idx;
+            if (i < s_twi.wlen) {
+                TWDR = s_twi.wdata[i];
+                s_twi.idx = (uint8_t)(i + 1u);
+                s_twi.phase = TWI_PH_WRITE;
+                TWCR = TWI_CR_GO;
+                return;
+            }
+            if (s_twi.rlen != 0u) {
+                s_twi.idx = 0u;
+                s_twi.phase = TWI_PH_RESTART;
+                TWCR = TWI_CR_START;
+                return;
+            }
+            err = STATUS_OK;
+        } else if (code == (uint8_t)(ack + 8u)) {  /* 0x20 / 0x30: NACK */
+            err = STATUS_NACK;
+        }
+        break;
+    }
+
+    case TWI_PH_SLA_R:
+        if (code == TWI_ST_MR_SLA_ACK) {
+            s_twi.phase = TWI_PH_READ;
+            /* TWEA = 1 acknowledges the byte to come; 0 marks it as the last (DS 0x40 row). */
+            TWCR = (s_twi.rlen > 1u) ? TWI_CR_ACK : TWI_CR_GO;
+            return;
+        }
+        if (code == TWI_ST_MR_SLA_NACK) {
+            err = STATUS_NACK;
+        }
+        break;
+
+    case TWI_PH_READ: {
+        const uint8_t i = s_twi.idx;
+        const uint8_t last = (uint8_t)(s_twi.rlen - 1u);
+        if ((code == TWI_ST_MR_DATA_ACK) && (i < last)) {
+            s_twi.rdata[i] = TWDR;
+            s_twi.idx = (uint8_t)(i + 1u);
+            TWCR = ((uint8_t)(i + 1u) < last) ? TWI_CR_ACK : TWI_CR_GO;
+            return;
+        }
+        if ((code == TWI_ST_MR_DATA_NACK) && (i == last)) {
+            s_twi.rdata[i] = TWDR;
+            s_twi.idx = s_twi.rlen;
+            err = STATUS_OK;
+        }
+        break;
+    }
+
+    default:
+        /* Idle: only a bus error (0x00) can set TWINT here. Release the lines; no transfer to
+         * report on. */
+        TWCR = TWI_CR_STOP;
+        return;
+    }
+
+    /* End of the transfer. After success or NACK TWSTO sends the STOP. After 0x38 (lost
+     * arbitration: now a non-addressed slave) and 0x00 (bus error) TWSTO|TWINT releases SDA and
+     * SCL without a STOP on the bus (DS status tables, HARDWARE.md 5.2). */
+    TWCR = TWI_CR_STOP;
+    twi_finish(err);
+}

@@ -1,0 +1,34 @@
+/**
+ * @file uart.h
+ * @brief USART0 at 115200 baud 8N1 (U2X, UBRR 16) with interrupt-driven ring buffers.
+ */
+#ifndef UART_H
+#define UART_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#define UART_RX_SIZE 64u   /**< power of two */
+#define UART_TX_SIZE 128u  /**< power of two */
+
+void uart_init(void);
+
+/** @brief Next received byte, or -1 when none is waiting. */
+int16_t uart_getc(void);
+
+/** @brief Queue one byte; waits (bounded by the time to drain one byte) while the ring is full. */
+void uart_putc(char c);
+
+/** @brief Queue a RAM string. */
+void uart_puts(const char *s);
+
+/** @brief Queue a string held in flash (PSTR). */
+void uart_puts_P(const char *s);
+
+/** @brief Free space in the transmit ring, in bytes. */
+uint8_t uart_tx_free(void);
+
+/** @brief True (once, then cleared) if received bytes were lost because the ring was full. */
+bool uart_rx_overflow_take(void);
+
+#endif /* UART_H */

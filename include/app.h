@@ -1,0 +1,67 @@
+/**
+ * @file app.h
+ * @brief The firmware's behaviour on the serial port (PROTOCOL.md), independent of the chip:
+ * the boot report, the command set, and the data records of the active stream. The firmware
+ * (firmware/main.c) feeds it received bytes, samples and the time; host tests do the same.
+ */
+#ifndef APP_H
+#define APP_H
+
+#include <stdbool.h>
+#include <stdint.h>
+#include "line_reader.h"
+#include "mpu9250.h"
+
+typedef enum {
+    STREAM_OFF = 0,
+    STREAM_ANGLES,
+    STREAM_SENSORS,
+    STREAM_CAL,
+    STREAM_RAW,
+    STREAM_MOTIONCAL
+} stream_t;
+
+typedef enum {
+    CAL_NONE = 0,     /**< nothing ever stored */
+    CAL_LOADED,
+    CAL_INVALID       /**< a stored record failed its checks */
+} cal_status_t;
+
+#define APP_RATE_DEFAULT_HZ 10u
+#define APP_RATE_MIN_HZ     1u
+#define APP_RATE_MAX_HZ     100u
+
+typedef struct {
+    line_reader_t line;
+    const mpu9250_t *dev;      /**< detected sensors (dev->imu = IMU_NONE: nothing answered) */
+    cal_status_t cal;
+    float decl_deg;
+    stream_t stream;
+    uint8_t rate_hz;
+    uint32_t next_record_ms;
+    bool have_sample;
+    mpu9250_raw_t raw;         /**< last sample, chip frames */
+    float accel_mps2[3];       /**< last sample, body frame, calibrated */
+    float gyro_dps[3];
+    float mag_ut[3];
+} app_t;
+
+/** @brief Defaults after reset: stream angles at 10 records per second. */
+void app_init(app_t *app, const mpu9250_t *dev, cal_status_t cal, float decl_deg);
+
+/** @brief Print the @boot event; @p reset_P is "power", "external", "wdt" or "brownout". */
+void app_report_boot(const app_t *app, const char *reset_P);
+
+/** @brief Feed one received byte (commands run when their line ends). */
+void app_feed_byte(app_t *app, uint8_t byte);
+
+/** @brief Run one complete command line (for tests and for app_feed_byte). */
+void app_run_line(app_t *app, char *line);
+
+/** @brief A new sample from the driver. */
+void app_on_sample(app_t *app, const mpu9250_raw_t *raw);
+
+/** @brief Emit the active stream's record when it is due. */
+void app_tick(app_t *app, uint32_t now_ms);
+
+#endif /* APP_H */

@@ -1,0 +1,29 @@
+/**
+ * @file display.h
+ * @brief What the OLED shows, drawn page by page through one 128-byte page buffer.
+ */
+#ifndef DISPLAY_H
+#define DISPLAY_H
+
+#include <stdbool.h>
+#include "app.h"
+#include "gfx.h"
+#include "i2c_bus.h"
+#include "mpu9250.h"
+
+typedef struct {
+    const i2c_bus_t *bus;
+    bool present;            /**< the SSD1306 acknowledged its set-up */
+    struct {
+        uint8_t ctrl;        /**< SSD1306_CTRL_DATA, sent right before the page's bytes */
+        gfx_page_t pg;
+    } out;
+} display_t;
+
+/** @brief Set up the SSD1306; without an answer the display is marked absent. */
+void display_init(display_t *d, const i2c_bus_t *bus);
+
+/** @brief Boot screen: firmware version and what was detected. */
+void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal);
+
+#endif /* DISPLAY_H */

@@ -1,0 +1,29 @@
+/**
+ * @file status.h
+ * @brief The project's small signed status type: 0 is OK, negative values are errors.
+ */
+#ifndef STATUS_H
+#define STATUS_H
+
+#include <stdint.h>
+
+typedef int8_t status_t;
+
+#define STATUS_OK         0
+#define STATUS_NACK      (-1)  /**< address or data byte not acknowledged */
+#define STATUS_TIMEOUT   (-2)  /**< a bounded wait ran out */
+#define STATUS_BUS       (-3)  /**< bus error, arbitration lost, stuck line */
+#define STATUS_ID        (-4)  /**< a device answered with the wrong identity */
+#define STATUS_NOT_READY (-5)  /**< no new data yet */
+#define STATUS_ARG       (-6)  /**< bad argument */
+#define STATUS_BUSY      (-7)  /**< a transfer is already running */
+#define STATUS_OVERFLOW  (-8)  /**< sensor overflow or saturation */
+#define STATUS_CRC       (-9)  /**< stored record failed its check */
+
+#if defined(__GNUC__)
+#define WARN_UNUSED __attribute__((warn_unused_result))
+#else
+#define WARN_UNUSED
+#endif
+
+#endif /* STATUS_H */

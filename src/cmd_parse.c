@@ -1,0 +1,143 @@
+/**
+ * @file cmd_parse.c
+ * @brief Tokeniser and number parsers: the only code that reads what a user typed, so it
+ * accepts exactly the documented forms and nothing else.
+ */
+#include "cmd_parse.h"
+#include "pgm.h"
+
+uint8_t cmd_split(char *line, char *words[CMD_MAX_WORDS])
+{
+    uint8_t n = 0u;
+    char *p = line;
+    for (;;) {
+        while (*p == ' ') {
+            p++;
+        }
+        if (*p == '\0') {
+            break;
+        }
+        if (n == CMD_MAX_WORDS) {
+            return CMD_MAX_WORDS + 1u;
+        }
+        words[n++] = p;
+        while (*p != '\0' && *p != ' ') {
+            if (*p >= 'A' && *p <= 'Z') {
+                *p = (char)(*p - 'A' + 'a');
+            }
+            p++;
+        }
+        if (*p == ' ') {
+            *p++ = '\0';
+        }
+    }
+    return n;
+}
+
+bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out)
+{
+    bool neg = false;
+    int32_t v = 0;
+    uint8_t digits = 0u;
+    if (*s == '-' || *s == '+') {
+        neg = (*s == '-');
+        s++;
+    }
+    for (; *s != '\0'; s++) {
+        if (*s < '0' || *s > '9' || digits >= 9u) {
+            return false;
+        }
+        v = v * 10 + (int32_t)(*s - '0');
+        digits++;
+    }
+    if (digits == 0u) {
+        return false;
+    }
+    if (neg) {
+        v = -v;
+    }
+    if (v < lo || v > hi) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+bool cmd_parse_float(const char *s, float lo, float hi, float *out)
+{
+    bool neg = false;
+    float v = 0.0f;
+    uint8_t digits = 0u;
+    int16_t exp10 = 0;
+    if (*s == '-' || *s == '+') {
+        neg = (*s == '-');
+        s++;
+    }
+    for (; *s >= '0' && *s <= '9'; s++) {
+        if (digits < 9u) {
+            v = v * 10.0f + (float)(*s - '0');
+        } else {
+            exp10++;  /* digits beyond float precision still scale the value */
+        }
+        digits++;
+    }
+    if (*s == '.') {
+        s++;
+        for (; *s >= '0' && *s <= '9'; s++) {
+            if (digits < 9u) {
+                v = v * 10.0f + (float)(*s - '0');
+                exp10--;
+            }
+            digits++;
+        }
+    }
+    if (digits == 0u) {
+        return false;
+    }
+    if (*s == 'e') {  /* already lowercased by cmd_split */
+        int32_t e = 0;
+        s++;
+        if (!cmd_parse_i32(s, -30, 30, &e)) {
+            return false;
+        }
+        exp10 = (int16_t)(exp10 + (int16_t)e);
+    } else if (*s != '\0') {
+        return false;
+    }
+    if (exp10 > 30 || exp10 < -45) {
+        /* far outside any argument range: decide without overflowing the float */
+        if (exp10 > 30 && v != 0.0f) {
+            return false;
+        }
+        v = 0.0f;
+        exp10 = 0;
+    }
+    for (; exp10 > 0; exp10--) {
+        v *= 10.0f;
+    }
+    for (; exp10 < 0; exp10++) {
+        v /= 10.0f;
+    }
+    if (neg) {
+        v = -v;
+    }
+    if (!(v >= lo && v <= hi)) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+bool cmd_word_is(const char *word, const char *flash_word)
+{
+    for (;;) {
+        const char c = (char)PGM_READ_U8(flash_word++);
+        if (c != *word) {
+            return false;
+        }
+        if (c == '\0') {
+            return true;
+        }
+        word++;
+    }
+}

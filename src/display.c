@@ -1,0 +1,67 @@
+/**
+ * @file display.c
+ * @brief Screens. Each screen is a scene function run once per page (8 times per frame): the
+ * gfx primitives clip to the page, so no frame buffer is needed.
+ */
+#include "display.h"
+#include "pgm.h"
+#include "ssd1306.h"
+
+#ifndef FW_VERSION
+#define FW_VERSION "0.0.0"
+#endif
+
+typedef void (*scene_fn)(gfx_page_t *pg, const void *arg);
+
+static void display_draw(display_t *d, scene_fn scene, const void *arg)
+{
+    if (!d->present) {
+        return;
+    }
+    for (uint8_t page = 0u; page < GFX_PAGES; page++) {
+        gfx_page_begin(&d->out.pg, page);
+        scene(&d->out.pg, arg);
+        d->out.ctrl = SSD1306_CTRL_DATA;
+        if (ssd1306_write_page(d->bus, page, &d->out.ctrl) != STATUS_OK) {
+            d->present = false;
+            return;
+        }
+    }
+}
+
+void display_init(display_t *d, const i2c_bus_t *bus)
+{
+    d->bus = bus;
+    d->present = (ssd1306_init(bus) == STATUS_OK);
+}
+
+typedef struct {
+    const mpu9250_t *imu;
+    cal_status_t cal;
+} boot_info_t;
+
+static void scene_boot(gfx_page_t *pg, const void *arg)
+{
+    const boot_info_t *info = (const boot_info_t *)arg;
+    static const char CAL_TEXT[][8] PROGMEM = { "none", "loaded", "invalid" };
+    gfx_text_P(pg, 0, 0, PSTR("marg-firmware"), 1u);
+    gfx_text_P(pg, 86, 0, PSTR(FW_VERSION), 1u);
+    gfx_hline(pg, 0, 10, GFX_WIDTH);
+    uint8_t w = gfx_text_P(pg, 0, 16, PSTR("IMU "), 1u);
+    gfx_text_P(pg, (int16_t)w, 16, mpu9250_imu_name_P(info->imu->imu), 1u);
+    w = gfx_text_P(pg, 0, 28, PSTR("MAG "), 1u);
+    gfx_text_P(pg, (int16_t)w, 28, info->imu->has_mag ? PSTR("ak8963") : PSTR("none"), 1u);
+    w = gfx_text_P(pg, 0, 40, PSTR("CAL "), 1u);
+    gfx_text_P(pg, (int16_t)w, 40, CAL_TEXT[info->cal], 1u);
+    if (info->imu->imu == IMU_NONE) {
+        gfx_text_P(pg, 0, 54, PSTR("no IMU: check wiring"), 1u);
+    } else {
+        gfx_text_P(pg, 0, 54, PSTR("serial 115200 baud"), 1u);
+    }
+}
+
+void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal)
+{
+    const boot_info_t info = { imu, cal };
+    display_draw(d, scene_boot, &info);
+}

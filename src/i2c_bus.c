@@ -1,0 +1,16 @@
+/**
+ * @file i2c_bus.c
+ * @brief Register helpers over the abstract bus.
+ */
+#include "i2c_bus.h"
+
+status_t i2c_reg_write(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t value)
+{
+    const uint8_t buf[2] = { reg, value };
+    return bus->transfer(bus->ctx, addr, buf, 2u, 0, 0u);
+}
+
+status_t i2c_reg_read(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t *out, uint8_t len)
+{
+    return bus->transfer(bus->ctx, addr, &reg, 1u, out, len);
+}

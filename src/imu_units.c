@@ -1,0 +1,62 @@
+/**
+ * @file imu_units.c
+ * @brief Unit conversion and frame mapping.
+ */
+#include "imu_units.h"
+
+/* PS 3.1/3.2 (HARDWARE.md 1.6): 131 / 65.5 / 32.8 / 16.4 LSB per deg/s, 16384 >> fs per g. */
+static const float GYRO_LSB_PER_DPS[4] = { 131.0f, 65.5f, 32.8f, 16.4f };
+
+/* AK8963 Table 8.3: +-4912 uT over +-32760 counts in 16-bit mode. */
+#define AK8963_UT_PER_LSB (4912.0f / 32760.0f)
+
+void imu_mpu_to_body(const float chip[3], float body[3])
+{
+    body[0] = chip[0];
+    body[1] = -chip[1];
+    body[2] = -chip[2];
+}
+
+void imu_ak_to_body(const float chip[3], float body[3])
+{
+    /* AK8963 axes in MPU terms: x_mag = y_mpu, y_mag = x_mpu, z_mag = -z_mpu. So the MPU-frame
+     * vector is (y_mag, x_mag, -z_mag) and the body vector (y_mag, -x_mag, z_mag). */
+    const float x = chip[0];
+    body[0] = chip[1];
+    body[1] = -x;
+    body[2] = chip[2];
+}
+
+void imu_accel_body_mps2(const int16_t raw[3], uint8_t fs, float out[3])
+{
+    const float scale = IMU_G_MPS2 / (float)(16384u >> (fs & 3u));
+    float chip[3];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        chip[i] = (float)raw[i] * scale;
+    }
+    imu_mpu_to_body(chip, out);
+}
+
+void imu_gyro_body_dps(const int16_t raw[3], uint8_t fs, float out[3])
+{
+    const float scale = 1.0f / GYRO_LSB_PER_DPS[fs & 3u];
+    float chip[3];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        chip[i] = (float)raw[i] * scale;
+    }
+    imu_mpu_to_body(chip, out);
+}
+
+void imu_mag_body_ut(const int16_t raw[3], const uint8_t asa[3], float out[3])
+{
+    float chip[3];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        chip[i] = (float)raw[i] * ((float)asa[i] + 128.0f) * (AK8963_UT_PER_LSB / 256.0f);
+    }
+    imu_ak_to_body(chip, out);
+}
+
+float imu_temp_c(int16_t raw)
+{
+    return (float)raw / 333.87f + 21.0f;
+}

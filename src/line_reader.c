@@ -1,0 +1,46 @@
+/**
+ * @file line_reader.c
+ * @brief Line assembly with a hard length limit.
+ */
+#include "line_reader.h"
+
+void line_reader_init(line_reader_t *lr)
+{
+    lr->len = 0u;
+    lr->too_long = false;
+    lr->after_cr = false;
+    lr->buf[0] = '\0';
+}
+
+line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
+{
+    const bool was_cr = lr->after_cr;
+    lr->after_cr = (byte == '\r');
+    if (byte == '\n' && was_cr) {
+        return LINE_NONE;  /* the \n of a \r\n pair */
+    }
+    if (byte == '\r' || byte == '\n') {
+        const bool too_long = lr->too_long;
+        lr->buf[too_long ? 0u : lr->len] = '\0';
+        lr->len = 0u;
+        lr->too_long = false;
+        return too_long ? LINE_TOO_LONG : LINE_READY;
+    }
+    if (lr->too_long) {
+        return LINE_NONE;
+    }
+    if (lr->len >= LINE_READER_MAX) {
+        lr->too_long = true;
+        lr->len = 0u;
+        return LINE_NONE;
+    }
+    /* Tabs count as spaces; other control bytes and non-ASCII become '?', so a line holding
+     * them can never match a command (and a NUL can never cut a line short). */
+    if (byte == '\t') {
+        byte = ' ';
+    } else if (byte < 0x20u || byte > 0x7Eu) {
+        byte = '?';
+    }
+    lr->buf[lr->len++] = (char)byte;
+    return LINE_NONE;
+}

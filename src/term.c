@@ -1,0 +1,105 @@
+/**
+ * @file term.c
+ * @brief Number and string output. avr-libc's printf with floats costs about 1.5 KB of flash
+ * (libprintf_flt); these few routines cost a fraction of it.
+ */
+#include "term.h"
+#include "pgm.h"
+
+static term_putc_fn sink;
+
+void term_init(term_putc_fn putc)
+{
+    sink = putc;
+}
+
+void term_putc(char c)
+{
+    if (sink != 0) {
+        sink(c);
+    }
+}
+
+void term_puts(const char *s)
+{
+    while (*s != '\0') {
+        term_putc(*s++);
+    }
+}
+
+void term_puts_P(const char *s)
+{
+    for (;;) {
+        const char c = (char)PGM_READ_U8(s++);
+        if (c == '\0') {
+            break;
+        }
+        term_putc(c);
+    }
+}
+
+void term_u32(uint32_t v)
+{
+    char buf[10];
+    uint8_t n = 0u;
+    do {
+        buf[n++] = (char)('0' + (uint8_t)(v % 10u));
+        v /= 10u;
+    } while (v != 0u);
+    while (n > 0u) {
+        term_putc(buf[--n]);
+    }
+}
+
+void term_i32(int32_t v)
+{
+    if (v < 0) {
+        term_putc('-');
+        term_u32((uint32_t)0u - (uint32_t)v);
+    } else {
+        term_u32((uint32_t)v);
+    }
+}
+
+void term_fixed(float v, uint8_t decimals)
+{
+    static const uint32_t POW10[] = { 1u, 10u, 100u, 1000u, 10000u };
+    if (v != v) {
+        term_puts_P(PSTR("nan"));
+        return;
+    }
+    if (decimals > 4u) {
+        decimals = 4u;
+    }
+    if (v > 1.0e7f) {
+        v = 1.0e7f;
+    } else if (v < -1.0e7f) {
+        v = -1.0e7f;
+    }
+    const uint32_t scale = POW10[decimals];
+    const float mag = (v < 0.0f) ? -v : v;
+    /* mag <= 1e7 and scale <= 1e4: the product fits in float's range; split to keep precision */
+    const uint32_t whole = (uint32_t)mag;
+    uint32_t frac = (uint32_t)((mag - (float)whole) * (float)scale + 0.5f);
+    uint32_t ip = whole;
+    if (frac >= scale) {
+        frac -= scale;
+        ip++;
+    }
+    if (v < 0.0f && (ip != 0u || frac != 0u)) {
+        term_putc('-');
+    }
+    term_u32(ip);
+    if (decimals > 0u) {
+        term_putc('.');
+        for (uint32_t d = scale / 10u; d > 0u; d /= 10u) {
+            term_putc((char)('0' + (uint8_t)((frac / d) % 10u)));
+        }
+    }
+}
+
+void term_eol(void)
+{
+    term_putc('\r');
+    term_putc('\n');
+}
