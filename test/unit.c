@@ -36,3 +36,12 @@ int unit_summary(void)
 {
     return tests_failed == 0 ? 0 : 1;
 }
+
+void unit_check_str(const char *file, int line, const char *expr, const char *got,
+                    const char *want)
+{
+    if (strcmp(got, want) != 0) {
+        unit_fail(file, line, expr);
+        printf("    want \"%s\"\n    got  \"%s\"\n", want, got);
+    }
+}

@@ -8,6 +8,11 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
 
 extern int unit_failed_checks;
 
@@ -27,9 +32,11 @@ void unit_fail(const char *file, int line, const char *what);
     if (!(fabs(a_ - b_) <= (double)(tol))) { char m_[200]; snprintf(m_, sizeof m_, \
     "%s ~ %s (%.6g vs %.6g, tol %.3g)", #a, #b, a_, b_, (double)(tol)); \
     unit_fail(__FILE__, __LINE__, m_); } } while (0)
-#define CHECK_STR(a, b) do { const char *a_ = (a), *b_ = (b); if (strcmp(a_, b_) != 0) { \
-    char m_[300]; snprintf(m_, sizeof m_, "%s == \"%s\" (got \"%s\")", #a, b_, a_); \
-    unit_fail(__FILE__, __LINE__, m_); } } while (0)
+#define CHECK_STR(a, b) unit_check_str(__FILE__, __LINE__, #a, (a), (b))
+
+/** Compare two strings; print both on a mismatch. */
+void unit_check_str(const char *file, int line, const char *expr, const char *got,
+                    const char *want);
 
 #define RUN(fn) unit_run(#fn, fn)
 

@@ -1,0 +1,281 @@
+/**
+ * @file test_app.c
+ * @brief The serial contract on the host: boot report, commands, error codes, line handling,
+ * records (PROTOCOL.md).
+ */
+#include <stdlib.h>
+#include "app.h"
+#include "cmd_parse.h"
+#include "line_reader.h"
+#include "term.h"
+#include "unit.h"
+
+static char out[8192];
+static size_t out_len;
+
+static void sink(char c)
+{
+    if (out_len + 1u < sizeof out) {
+        out[out_len++] = c;
+        out[out_len] = '\0';
+    }
+}
+
+static void clear(void)
+{
+    out_len = 0u;
+    out[0] = '\0';
+}
+
+static mpu9250_t dev;
+static app_t app;
+
+static void setup(imu_kind_t imu, bool has_mag)
+{
+    memset(&dev, 0, sizeof dev);
+    dev.imu = imu;
+    dev.has_mag = has_mag;
+    dev.asa[0] = dev.asa[1] = dev.asa[2] = 128u;
+    dev.cfg = MPU9250_CONFIG_DEFAULT;
+    term_init(sink);
+    app_init(&app, &dev, CAL_NONE, 0.0f);
+    clear();
+}
+
+static void type(const char *s)
+{
+    while (*s != '\0') {
+        app_feed_byte(&app, (uint8_t)*s++);
+    }
+}
+
+static void test_app_boot_line_has_every_field(void)
+{
+    setup(IMU_MPU9250, true);
+    app_report_boot(&app, "power");
+    CHECK_STR(out, "@boot fw=" FW_VERSION " imu=mpu9250 mag=ak8963 cal=none reset=power\r\n");
+    setup(IMU_MPU6500, false);
+    app_report_boot(&app, "wdt");
+    CHECK_STR(out, "@boot fw=" FW_VERSION " imu=mpu6500 mag=none cal=none reset=wdt\r\n");
+    setup(IMU_NONE, false);
+    app.cal = CAL_INVALID;
+    app_report_boot(&app, "external");
+    CHECK_STR(out, "@boot fw=" FW_VERSION " imu=none mag=none cal=invalid reset=external\r\n");
+}
+
+static void test_app_info_reports_state(void)
+{
+    setup(IMU_MPU9255, true);
+    type("info\r\n");
+    CHECK_STR(out, "= info fw=" FW_VERSION
+              " imu=mpu9255 mag=ak8963 cal=none decl=0.00 stream=angles rate=10\r\n");
+}
+
+static void test_app_commands_are_case_and_space_insensitive(void)
+{
+    setup(IMU_MPU9250, true);
+    type("   StReAm    RAW  \n");
+    CHECK_STR(out, "= stream raw\r\n");
+    clear();
+    type("RATE 50\r");
+    CHECK_STR(out, "= rate 50\r\n");
+    clear();
+    type("\n");  /* the \n of \r\n: nothing */
+    type("\r\n\r\n   \r\n");  /* empty lines are ignored */
+    CHECK_STR(out, "");
+    type("info\n");
+    CHECK(strstr(out, "stream=raw rate=50") != NULL);
+}
+
+static void test_app_unknown_command_gets_its_code(void)
+{
+    setup(IMU_MPU9250, true);
+    type("fly\n");
+    CHECK(strncmp(out, "! unknown-command ", 18) == 0);
+    clear();
+    type("streamraw\n");
+    CHECK(strncmp(out, "! unknown-command ", 18) == 0);
+    clear();
+    type("he\x01lp\n");  /* a control byte never matches */
+    CHECK(strncmp(out, "! unknown-command ", 18) == 0);
+}
+
+static void test_app_bad_arguments_change_nothing(void)
+{
+    const char *bad[] = { "rate 0\n", "rate 101\n", "rate 10.5\n", "rate ten\n", "rate\n",
+                          "rate 5 5\n", "rate -3\n", "rate 1e1\n", "stream\n", "stream fast\n",
+                          "stream raw cal\n", "decl 181\n", "decl -180.5\n", "decl nan\n",
+                          "decl inf\n", "decl 1.2.3\n", "decl\n", "decl 0x10\n", "info x\n" };
+    setup(IMU_MPU9250, true);
+    for (unsigned i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        clear();
+        type(bad[i]);
+        if (strncmp(out, "! bad-argument", 14) != 0) {
+            printf("  input %s", bad[i]);
+        }
+        CHECK(strncmp(out, "! bad-argument", 14) == 0);
+    }
+    clear();
+    type("info\n");
+    CHECK(strstr(out, "decl=0.00 stream=angles rate=10") != NULL);
+}
+
+static void test_app_decl_accepts_range_and_confirms(void)
+{
+    setup(IMU_MPU9250, true);
+    type("decl -3.25\n");
+    CHECK_STR(out, "= decl -3.25\r\n");
+    clear();
+    type("decl 180\n");
+    CHECK_STR(out, "= decl 180.00\r\n");
+}
+
+static void test_app_line_too_long_is_discarded_whole(void)
+{
+    setup(IMU_MPU9250, true);
+    char line[200];
+    memset(line, ' ', sizeof line);
+    memcpy(line, "rate 20", 7);      /* a valid command, padded past the limit */
+    line[64] = 'x';
+    line[65] = '\n';
+    line[66] = '\0';
+    type(line);
+    CHECK_STR(out, "! line-too-long at most 63 characters; nothing was run\r\n");
+    clear();
+    type("info\n");
+    CHECK(strstr(out, "rate=10") != NULL);
+    /* exactly 63 characters is still a line */
+    clear();
+    memset(line, ' ', 63);
+    memcpy(line, "rate 20", 7);
+    line[63] = '\r';
+    line[64] = '\0';
+    type(line);
+    CHECK_STR(out, "= rate 20\r\n");
+}
+
+static void test_app_no_imu_refuses_streams_but_answers(void)
+{
+    setup(IMU_NONE, false);
+    type("stream cal\n");
+    CHECK(strncmp(out, "! no-imu", 8) == 0);
+    clear();
+    type("stream off\n");
+    CHECK_STR(out, "= stream off\r\n");
+    clear();
+    type("info\n");
+    CHECK(strstr(out, "imu=none mag=none") != NULL);
+}
+
+static void feed_flat_sample(void)
+{
+    mpu9250_raw_t raw;
+    memset(&raw, 0, sizeof raw);
+    raw.fresh = true;
+    raw.accel[2] = 8192;       /* flat */
+    raw.gyro[0] = 328;         /* 10 deg/s about chip X */
+    raw.mag[0] = 0;            /* field north and down: AK y = body x, AK z = body z */
+    raw.mag[1] = 1334;
+    raw.mag[2] = 2668;
+    raw.mag_new = true;
+    app_on_sample(&app, &raw);
+}
+
+static void test_app_streams_at_the_set_rate(void)
+{
+    setup(IMU_MPU9250, true);
+    type("rate 20\n");
+    type("stream cal\n");
+    clear();
+    feed_flat_sample();
+    int records = 0;
+    for (uint32_t t = 0; t < 1000u; t++) {
+        const size_t before = out_len;
+        app_tick(&app, t);
+        if (out_len != before) {
+            records++;
+        }
+    }
+    CHECK_EQ_INT(records, 20);
+    out[strcspn(out, "\n") + 1u] = '\0';  /* the first record */
+    CHECK_STR(out, "ax:0.000,ay:0.000,az:-9.807,gx:10.00,gy:0.00,gz:0.00,mx:200.02,my:0.00,"
+                   "mz:400.04\r\n");
+}
+
+static void test_app_raw_and_motioncal_records(void)
+{
+    setup(IMU_MPU9250, true);
+    type("stream raw\n");
+    feed_flat_sample();
+    clear();
+    app_tick(&app, 0u);
+    CHECK_STR(out, "ax:0,ay:0,az:8192,gx:328,gy:0,gz:0,mx:0,my:1334,mz:2668\r\n");
+    type("stream motioncal\n");
+    clear();
+    app_tick(&app, 1000u);
+    /* body frame, accel 8192/g, gyro 16/dps, mag 10/uT */
+    CHECK(strncmp(out, "Raw:0,0,-8192,160,0,0,2000,0,4000\r\n", 36) == 0);
+}
+
+static void test_app_angles_record_flat_north(void)
+{
+    setup(IMU_MPU9250, true);
+    feed_flat_sample();
+    app_tick(&app, 0u);
+    CHECK_STR(out, "roll:0.00,pitch:0.00,yaw:0.00,heading:0.00\r\n");
+    type("decl 2.5\n");
+    clear();
+    app_tick(&app, 100u);
+    CHECK_STR(out, "roll:0.00,pitch:0.00,yaw:2.50,heading:2.50\r\n");
+}
+
+static void test_line_reader_random_bytes_never_overflow(void)
+{
+    line_reader_t lr;
+    line_reader_init(&lr);
+    srand(7);
+    for (int i = 0; i < 200000; i++) {
+        const line_event_t ev = line_reader_feed(&lr, (uint8_t)(rand() & 0xFF));
+        CHECK(lr.len <= LINE_READER_MAX);
+        if (ev == LINE_READY) {
+            CHECK(strlen(lr.buf) <= LINE_READER_MAX);
+        }
+    }
+}
+
+static void test_cmd_parse_numbers_strictly(void)
+{
+    float v = 0.0f;
+    int32_t n = 0;
+    CHECK(cmd_parse_float("12.5", -100.0f, 100.0f, &v) && v == 12.5f);
+    CHECK(cmd_parse_float("-.5", -100.0f, 100.0f, &v) && v == -0.5f);
+    CHECK(cmd_parse_float("1e1", -100.0f, 100.0f, &v) && v == 10.0f);
+    CHECK(!cmd_parse_float("1e99", -100.0f, 100.0f, &v));
+    CHECK(!cmd_parse_float("-", -100.0f, 100.0f, &v));
+    CHECK(!cmd_parse_float(".", -100.0f, 100.0f, &v));
+    CHECK(!cmd_parse_float("1x", -100.0f, 100.0f, &v));
+    CHECK(!cmd_parse_float("", -100.0f, 100.0f, &v));
+    CHECK(cmd_parse_float("0.0000000000000000000000000000001", -1.0f, 1.0f, &v));
+    CHECK(cmd_parse_float("123456789012345678901234567890", 0.0f, 1e30f, &v) && v > 1e29f);
+    CHECK(cmd_parse_i32("100", 1, 100, &n) && n == 100);
+    CHECK(!cmd_parse_i32("99999999999", 1, 100, &n));
+    CHECK(!cmd_parse_i32("+", 1, 100, &n));
+}
+
+int main(void)
+{
+    RUN(test_app_boot_line_has_every_field);
+    RUN(test_app_info_reports_state);
+    RUN(test_app_commands_are_case_and_space_insensitive);
+    RUN(test_app_unknown_command_gets_its_code);
+    RUN(test_app_bad_arguments_change_nothing);
+    RUN(test_app_decl_accepts_range_and_confirms);
+    RUN(test_app_line_too_long_is_discarded_whole);
+    RUN(test_app_no_imu_refuses_streams_but_answers);
+    RUN(test_app_streams_at_the_set_rate);
+    RUN(test_app_raw_and_motioncal_records);
+    RUN(test_app_angles_record_flat_north);
+    RUN(test_line_reader_random_bytes_never_overflow);
+    RUN(test_cmd_parse_numbers_strictly);
+    return unit_summary();
+}
