@@ -28,7 +28,8 @@ FAKE_SRC := $(wildcard test/fakes/*.c)
 # ---------------------------------------------------------------- AVR firmware
 AVR_CC      := avr-gcc
 AVR_CFLAGS  := -mmcu=atmega328p -DF_CPU=16000000UL -DFW_VERSION=\"$(FW_VERSION)\" -Os \
-               -ffunction-sections -fdata-sections -fshort-enums $(WARN) -Iinclude -Ifirmware
+               -ffunction-sections -fdata-sections -fshort-enums $(WARN) -Iinclude -Ifirmware \
+               -isystem /usr/include/simavr
 AVR_LDFLAGS := -mmcu=atmega328p -Wl,--gc-sections \
                -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000 -lm
 AVR_OBJ     := $(patsubst %.c,$(AVR_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
@@ -39,7 +40,8 @@ HEX         := $(AVR_DIR)/marg.hex
 
 all: firmware
 
-firmware: $(HEX) size
+firmware: deps-build
+	@$(MAKE) --no-print-directory $(HEX) size
 
 $(AVR_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
 	@mkdir -p $(dir $@)

@@ -75,6 +75,7 @@ typedef struct {
     bool busy;              /* a burst is running */
     uint32_t started_ms;
     uint32_t last_poll_ms;
+    uint16_t errors;        /* failed bursts (reported by later fault handling) */
     uint8_t reg;
     uint8_t buf[MPU9250_BURST_LEN];
 } reader_t;
@@ -89,13 +90,18 @@ static void reader_step(uint32_t now)
     if (reader.busy) {
         if (twi_is_busy()) {
             if (now - reader.started_ms > BOARD_READ_LIMIT_MS) {
-                (void)twi_wait();  /* bounded: aborts and resets the TWI on time-out */
+                /* bounded: aborts and resets the TWI on time-out; the sample is lost */
+                if (twi_wait() != STATUS_OK) {
+                    reader.errors++;
+                }
                 reader.busy = false;
             }
             return;
         }
         reader.busy = false;
-        if (twi_result() == STATUS_OK) {
+        if (twi_result() != STATUS_OK) {
+            reader.errors++;
+        } else {
             mpu9250_raw_t raw;
             mpu9250_decode(&imu, reader.buf, &raw);
             if (raw.fresh) {
@@ -137,8 +143,9 @@ int main(void)
     status_t st = mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT);
     if (st != STATUS_OK) {
         imu.imu = IMU_NONE;
-        if (st == STATUS_TIMEOUT || st == STATUS_BUS) {
-            (void)twi_recover();
+        if ((st == STATUS_TIMEOUT || st == STATUS_BUS) && twi_recover() != STATUS_OK) {
+            term_puts_P(PSTR("# I2C bus stuck: SDA stays low after recovery"));
+            term_eol();
         }
     }
     display_init(&display, &bus);

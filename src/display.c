@@ -46,7 +46,7 @@ static void scene_boot(gfx_page_t *pg, const void *arg)
     static const char CAL_TEXT[][8] PROGMEM = { "none", "loaded", "invalid" };
     gfx_text_P(pg, 0, 0, PSTR("marg-firmware"), 1u);
     gfx_text_P(pg, 86, 0, PSTR(FW_VERSION), 1u);
-    gfx_hline(pg, 0, 10, GFX_WIDTH);
+    gfx_hline(pg, 0, 10, GFX_WIDTH, true);
     uint8_t w = gfx_text_P(pg, 0, 16, PSTR("IMU "), 1u);
     gfx_text_P(pg, (int16_t)w, 16, mpu9250_imu_name_P(info->imu->imu), 1u);
     w = gfx_text_P(pg, 0, 28, PSTR("MAG "), 1u);

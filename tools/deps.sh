@@ -3,7 +3,7 @@
 # print the exact apt-get line and stop.  usage: deps.sh build|sim|fuzz
 set -eu
 case "${1:-sim}" in
-    build) pkgs="gcc-avr avr-libc binutils-avr make gcc" ;;
+    build) pkgs="gcc-avr avr-libc binutils-avr libsimavr-dev make gcc" ;;
     sim)   pkgs="gcc-avr avr-libc binutils-avr make gcc simavr libsimavr-dev libsimavrparts1 libpng-dev libelf1 python3" ;;
     fuzz)  pkgs="clang" ;;
     *) echo "deps.sh: unknown set '$1'" >&2; exit 2 ;;
