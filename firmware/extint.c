@@ -32,7 +32,7 @@ void extint_init(void)
 
 bool extint_take(void)
 {
-    bool v;
+    bool v = false;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         v = s_edge;
         s_edge = false;
@@ -42,7 +42,7 @@ bool extint_take(void)
 
 uint16_t extint_count(void)
 {
-    uint16_t n;
+    uint16_t n = 0u;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         n = s_count;
     }

@@ -36,7 +36,7 @@ void timebase_init(void)
 
 uint32_t timebase_ms(void)
 {
-    uint32_t ms;
+    uint32_t ms = 0u;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         ms = s_ms;
     }
@@ -45,8 +45,8 @@ uint32_t timebase_ms(void)
 
 uint32_t timebase_us(void)
 {
-    uint32_t ms;
-    uint8_t ticks;
+    uint32_t ms = 0u;
+    uint8_t ticks = 0u;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         ms = s_ms;
         ticks = TCNT0;
@@ -84,4 +84,9 @@ void timebase_delay_ms(uint16_t ms)
     const uint32_t span = (uint32_t)ms * TIMEBASE_US_PER_MS;
     while ((timebase_us() - start) < span) {
     }
+}
+
+ISR(TIMER0_COMPA_vect)
+{
+    s_ms++;
 }

@@ -243,7 +243,7 @@ status_t twi_recover(void)
 
 uint16_t twi_error_count(void)
 {
-    uint16_t n;
+    uint16_t n = 0u;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         n = s_twi.errors;
     }

@@ -158,7 +158,7 @@ uint8_t uart_tx_free(void)
 
 bool uart_rx_overflow_take(void)
 {
-    bool v;
+    bool v = false;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         v = s_rx_overflow;
         s_rx_overflow = false;
