@@ -33,11 +33,12 @@ typedef struct {
     /* accelerometer: a_meas = M * a_true + bias + noise, M = diag(scale) + cross-axis terms */
     float accel_m[3][3];
     float accel_bias_mps2[3];
-    float accel_noise_mps2;    /**< white noise, standard deviation per sample */
+    float accel_noise_mps2;    /**< white noise, std dev per sample at the 94 Hz DLPF; the model
+                                    scales it by sqrt(BW / 94 Hz) for other A_DLPF settings */
     /* gyroscope: w_meas = diag(scale) * w_true + bias + noise */
     float gyro_scale[3];
     float gyro_bias_dps[3];
-    float gyro_noise_dps;
+    float gyro_noise_dps;      /**< same, at the 92 Hz DLPF, scaled by sqrt(BW / 92 Hz) */
     /* magnetometer (AK8963 frame): m_meas = S * m_true + hard_iron + noise, S symmetric */
     float mag_soft[3][3];
     float mag_hard_ut[3];
