@@ -84,6 +84,11 @@ $(HOST_DIR)/sim/mpu9250_model.o: sim/mpu9250_model.c sim/mpu9250_model.h
 	@mkdir -p $(dir $@)
 	$(HOST_CC) $(HOST_CFLAGS) -Isim -c $< -o $@
 
+# ---- marg-magfit: host command line of the magnetometer ellipsoid fit (src/mag_fit.c on CSV files)
+$(HOST_DIR)/marg-magfit: $(HOST_DIR)/tools/marg_magfit.o $(HOST_DIR)/src/mag_fit.o
+	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
+# ---- end marg-magfit
+
 host: $(HOST_TESTS)
 
 # ---------------------------------------------------------------- simulated board
@@ -106,7 +111,8 @@ sim-build: $(SIM_BIN)
 SCENARIO ?= sim/scenarios/default.scn
 sim: deps-sim
 	@$(MAKE) --no-print-directory firmware sim-build
-	$(SIM_BIN) --interactive --scenario $(SCENARIO) --png $(BUILD)/oled.png $(SIMFLAGS) $(ELF)
+	$(SIM_BIN) --interactive --scenario $(SCENARIO) --png $(BUILD)/oled.png --png-every 1 \
+	    --eeprom $(BUILD)/sim.eeprom $(SIMFLAGS) $(ELF)
 
 # ---------------------------------------------------------------- tests and figures
 deps-build:

@@ -1,0 +1,532 @@
+/*
+ * scenario_run.c - scenario executor and checks (format: sim/SCENARIOS.md).
+ *
+ * Output lines are read through a cursor: `expect` and `expect_line` look at the lines from
+ * the cursor on and leave it AT the matching line (so the next expect may look at the same
+ * line again, e.g. first wait for "@boot", then check its exact form); `send`, `sendraw`,
+ * `power_cycle`, `reset` and `brownout` move it past every line received so far, so a reply
+ * or a boot message is always a new one. `reject` and `check_cal` only look at lines that
+ * complete while they run.
+ */
+#include "scenario_steps.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_LOOP_DEPTH 16
+#define DIAG_LINES 20
+#define KEEP_LINES 64
+
+enum {
+    EXEC_OK = 0,
+    EXEC_FAIL,
+    EXEC_QUIT,
+    EXEC_ENDLESS_DONE   /* --max-time stopped an endless loop: the scenario passed */
+};
+
+static const char *const k_cal_labels[9] = { "ax", "ay", "az", "gx", "gy", "gz", "mx", "my",
+                                             "mz" };
+static const char *const k_sensor_names[3] = { "acc", "gyro", "mag" };
+static const char *const k_sensor_units[3] = { "m/s^2", "dps", "uT" };
+
+typedef struct {
+    scenario_t *s;
+    board_t *b;
+    const step_t *st;
+    uint64_t cursor;         /* expect: first line to look at */
+    uint64_t scan;           /* next line the running step has not looked at yet */
+    uint64_t hit;            /* reject: the offending line */
+    bool hit_found;
+    /* check_cal */
+    long cal_got;
+    double cal_signed[9];    /* sum of signed errors per component */
+    double cal_sum[3];
+    long cal_terms[3];
+    double cal_worst[3];
+    int cal_worst_comp[3];
+    double cal_worst_meas[3];
+    double cal_worst_truth[3];
+    uint64_t cal_worst_t[3];
+    /* loops */
+    struct {
+        size_t open;
+        long left;           /* 0 = forever */
+    } loop[MAX_LOOP_DEPTH];
+    int depth;
+    int fail_line;
+    char fail[512];
+} exec_t;
+
+static int exec_fail(exec_t *x, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+static int exec_fail(exec_t *x, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(x->fail, sizeof(x->fail), fmt, ap);
+    va_end(ap);
+    x->fail_line = x->st != NULL ? x->st->line : 0;
+    return EXEC_FAIL;
+}
+
+static bool in_endless_loop(const exec_t *x)
+{
+    for (int i = 0; i < x->depth; i++) {
+        if (x->loop[i].left == 0) {
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Run the board and turn the way it stopped into an executor result. */
+static int exec_run(exec_t *x, uint64_t until_ns, board_cond_fn cond, board_run_t *how)
+{
+    board_run_t r = board_run(x->b, until_ns, cond, x);
+    if (how != NULL) {
+        *how = r;
+    }
+    switch (r) {
+    case BOARD_RUN_TIME:
+    case BOARD_RUN_COND:
+        return EXEC_OK;
+    case BOARD_RUN_CRASH:
+        return exec_fail(x, "the CPU crashed (pc=0x%04x)", (unsigned)x->b->avr->pc);
+    case BOARD_RUN_MAX_TIME:
+        if (in_endless_loop(x)) {
+            return EXEC_ENDLESS_DONE;
+        }
+        return exec_fail(x, "--max-time (%.1f s) reached", x->b->cfg.max_time_s);
+    case BOARD_RUN_QUIT:
+    default:
+        return EXEC_QUIT;
+    }
+}
+
+/* ------------------------------------------------------------------ line conditions */
+
+static bool line_matches(const step_t *st, const char *text)
+{
+    if (st->has_re) {
+        return regexec(&st->re, text, 0, NULL, 0) == 0;
+    }
+    return strstr(text, st->text) != NULL;
+}
+
+static bool cond_expect(void *ctx)
+{
+    exec_t *x = ctx;
+    uint64_t end = uart_bridge_line_end(x->b->uart);
+    for (; x->scan < end; x->scan++) {
+        const uart_line_t *l = uart_bridge_line(x->b->uart, x->scan);
+        if (l != NULL && line_matches(x->st, l->text)) {
+            x->cursor = x->scan;
+            return true;
+        }
+    }
+    return false;
+}
+
+static bool cond_reject(void *ctx)
+{
+    exec_t *x = ctx;
+    uint64_t end = uart_bridge_line_end(x->b->uart);
+    for (; x->scan < end; x->scan++) {
+        const uart_line_t *l = uart_bridge_line(x->b->uart, x->scan);
+        if (l != NULL && line_matches(x->st, l->text)) {
+            x->hit = x->scan;
+            x->hit_found = true;
+            return true;
+        }
+    }
+    return false;
+}
+
+/* "ax:1.00,ay:-0.20,..." -> the nine values in label order; false unless all are there */
+static bool parse_cal_record(const char *text, double out[9])
+{
+    bool have[9] = { false };
+    const char *p = text;
+    while (*p != '\0') {
+        const char *colon = strchr(p, ':');
+        if (colon == NULL) {
+            break;
+        }
+        size_t klen = (size_t)(colon - p);
+        char *end = NULL;
+        double v = strtod(colon + 1, &end);
+        if (end == colon + 1) {
+            return false;
+        }
+        for (int i = 0; i < 9; i++) {
+            if (klen == strlen(k_cal_labels[i]) && strncmp(p, k_cal_labels[i], klen) == 0) {
+                out[i] = v;
+                have[i] = true;
+            }
+        }
+        p = end;
+        if (*p == ',') {
+            p++;
+        } else if (*p != '\0') {
+            return false;
+        }
+    }
+    for (int i = 0; i < 9; i++) {
+        if (!have[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+static void cal_account(exec_t *x, const uart_line_t *l, const double meas[9])
+{
+    phys_truth_t t;
+    physics_truth(x->b->phys, l->t_ns, &t);
+    const double truth[9] = { t.accel_mps2[0], t.accel_mps2[1], t.accel_mps2[2],
+                              t.gyro_dps[0], t.gyro_dps[1], t.gyro_dps[2],
+                              t.mag_ut[0], t.mag_ut[1], t.mag_ut[2] };
+    for (int i = 0; i < 9; i++) {
+        int s = i / 3;
+        double e = isfinite(meas[i]) ? fabs(meas[i] - truth[i]) : HUGE_VAL;
+        x->cal_signed[i] += isfinite(meas[i]) ? meas[i] - truth[i] : HUGE_VAL;
+        x->cal_sum[s] += e;
+        x->cal_terms[s]++;
+        if (e > x->cal_worst[s] || x->cal_terms[s] == 1) {
+            x->cal_worst[s] = e;
+            x->cal_worst_comp[s] = i;
+            x->cal_worst_meas[s] = meas[i];
+            x->cal_worst_truth[s] = truth[i];
+            x->cal_worst_t[s] = l->t_ns;
+        }
+    }
+    x->cal_got++;
+}
+
+static bool cond_check_cal(void *ctx)
+{
+    exec_t *x = ctx;
+    uint64_t end = uart_bridge_line_end(x->b->uart);
+    for (; x->scan < end && x->cal_got < x->st->n; x->scan++) {
+        const uart_line_t *l = uart_bridge_line(x->b->uart, x->scan);
+        double meas[9];
+        if (l != NULL && parse_cal_record(l->text, meas)) {
+            cal_account(x, l, meas);
+        }
+    }
+    return x->cal_got >= x->st->n;
+}
+
+/* ------------------------------------------------------------------ steps */
+
+static int exec_check_cal(exec_t *x, const step_t *st, uint64_t t0)
+{
+    x->scan = uart_bridge_line_end(x->b->uart);
+    x->cal_got = 0;
+    memset(x->cal_sum, 0, sizeof(x->cal_sum));
+    memset(x->cal_signed, 0, sizeof(x->cal_signed));
+    memset(x->cal_terms, 0, sizeof(x->cal_terms));
+    memset(x->cal_worst, 0, sizeof(x->cal_worst));
+    int rc = exec_run(x, t0 + (uint64_t)(st->secs * 1e9), cond_check_cal, NULL);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    if (x->cal_got < st->n) {
+        return exec_fail(x, "check_cal: %ld of %ld cal records within %.3g s", x->cal_got,
+                         st->n, st->secs);
+    }
+    char summary[256];
+    snprintf(summary, sizeof(summary),
+             "check_cal: %ld records, mean |error| acc %.4f m/s^2, gyro %.4f dps, mag %.4f uT",
+             x->cal_got, x->cal_sum[0] / (double)x->cal_terms[0],
+             x->cal_sum[1] / (double)x->cal_terms[1], x->cal_sum[2] / (double)x->cal_terms[2]);
+    board_note(x->b, "%s", summary);
+    char why[400] = "";
+    size_t used = 0;
+    for (int s = 0; s < 3; s++) {
+        if (x->cal_worst[s] > st->tol[s]) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used,
+                                     "%s%s error %.4f %s > %g (%s=%.4f, truth %.4f at %.6f s)",
+                                     used != 0 ? "; " : "", k_sensor_names[s],
+                                     x->cal_worst[s], k_sensor_units[s], st->tol[s],
+                                     k_cal_labels[x->cal_worst_comp[s]], x->cal_worst_meas[s],
+                                     x->cal_worst_truth[s], (double)x->cal_worst_t[s] / 1e9);
+            if (used >= sizeof(why)) {
+                break;
+            }
+        }
+    }
+    for (int i = 0; i < 9 && used < sizeof(why); i++) {
+        const double tol = st->mean_tol[i / 3];
+        const double m = x->cal_signed[i] / (double)x->cal_got;
+        if (tol >= 0.0 && !(fabs(m) <= tol)) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used,
+                                     "%smean %s error %.4f %s > %g", used != 0 ? "; " : "",
+                                     k_cal_labels[i], m, k_sensor_units[i / 3], tol);
+        }
+    }
+    if (used != 0) {
+        return exec_fail(x, "check_cal: worst %s", why);
+    }
+    return EXEC_OK;
+}
+
+static int exec_fault(exec_t *x, const step_t *st)
+{
+    board_t *b = x->b;
+    switch (st->fault) {
+    case FAULT_PORT_ABSENT: {
+        int port = bus_hub_port_find(b->hub, st->port);
+        bus_hub_set_port_absent(b->hub, port, st->on);
+        board_log(b, "fault: %s %s", st->port, st->on ? "unplugged" : "plugged in");
+        return EXEC_OK;
+    }
+    case FAULT_ADDR_ABSENT:
+        bus_hub_set_addr_absent(b->hub, st->addr, st->on);
+        board_log(b, "fault: address 0x%02x %s", st->addr, st->on ? "absent" : "present");
+        return EXEC_OK;
+    case FAULT_NACK:
+        bus_hub_nack_nth(b->hub, st->addr, (uint32_t)st->n);
+        board_log(b, "fault: NACK byte %ld to 0x%02x", st->n, st->addr);
+        return EXEC_OK;
+    case FAULT_SDA_LOW: {
+        int k = bus_hub_sda_hold(b->hub, (uint64_t)(st->secs * 1e9), (int)st->n);
+        if (k == 0) {
+            board_log(b, "fault: SDA stuck low for %.3f s", st->secs);
+        } else {
+            board_log(b, "fault: SDA low for up to %.3f s or %d SCL clocks", st->secs, k);
+        }
+        return EXEC_OK;
+    }
+    case FAULT_IMU_STUCK:
+    case FAULT_MAG_FROZEN:
+    case FAULT_IMU_NACK_AFTER:
+        if (b->mpu == NULL) {
+            return exec_fail(x, "fault: no IMU fitted on this board");
+        }
+        if (st->fault == FAULT_IMU_STUCK) {
+            mpu_model_set_stuck(b->mpu, st->on);
+        } else if (st->fault == FAULT_MAG_FROZEN) {
+            mpu_model_set_mag_frozen(b->mpu, st->on);
+        } else {
+            mpu_model_nack_after(b->mpu, (int32_t)st->n);
+        }
+        return EXEC_OK;
+    default:
+        return exec_fail(x, "fault: not implemented");
+    }
+}
+
+static int exec_send(exec_t *x, const step_t *st)
+{
+    uart_bridge_t *ub = x->b->uart;
+    x->cursor = uart_bridge_line_end(ub);
+    if (st->kind == STEP_SENDRAW) {
+        uart_bridge_send(ub, st->bytes, st->nbytes);
+    } else {
+        size_t n = strlen(st->text);
+        char *line = malloc(n + 2);
+        if (line == NULL) {
+            return exec_fail(x, "out of memory");
+        }
+        memcpy(line, st->text, n);
+        line[n] = '\r';
+        line[n + 1] = '\n';
+        uart_bridge_send(ub, line, n + 2);
+        free(line);
+    }
+    return EXEC_OK;
+}
+
+static int exec_step(exec_t *x, const step_t *st, size_t *next)
+{
+    board_t *b = x->b;
+    uint64_t t0 = board_now_ns(b);
+    x->st = st;
+    switch (st->kind) {
+    case STEP_BOARD:
+        return EXEC_OK;  /* applied before the board was built */
+    case STEP_FIELD:
+        physics_set_field(b->phys, t0, st->v[0], st->v[1], st->v[2]);
+        return EXEC_OK;
+    case STEP_ORIENT:
+        physics_orient(b->phys, t0, st->v[0], st->v[1], st->v[2]);
+        return EXEC_OK;
+    case STEP_HOLD:
+        return exec_run(x, t0 + (uint64_t)(st->secs * 1e9), NULL, NULL);
+    case STEP_ROTATE:
+    case STEP_SPIN:
+        if (st->kind == STEP_ROTATE) {
+            physics_rotate_to(b->phys, t0, st->secs, st->v[0], st->v[1], st->v[2]);
+        } else {
+            physics_spin(b->phys, t0, st->secs, st->v);
+        }
+        if (st->nowait) {
+            return EXEC_OK;
+        }
+        return exec_run(x, t0 + (uint64_t)(st->secs * 1e9), NULL, NULL);
+    case STEP_VIBRATE:
+        physics_vibrate(b->phys, t0, st->v[0], st->v[1], st->axis, st->frame);
+        return EXEC_OK;
+    case STEP_ACCEL:
+        physics_linear_accel(b->phys, t0, st->v, st->frame);
+        return EXEC_OK;
+    case STEP_SEND:
+    case STEP_SENDRAW:
+        return exec_send(x, st);
+    case STEP_EXPECT:
+    case STEP_EXPECT_LINE: {
+        board_run_t how = BOARD_RUN_TIME;
+        x->scan = x->cursor;
+        int rc = exec_run(x, t0 + (uint64_t)(st->secs * 1e9), cond_expect, &how);
+        if (rc != EXEC_OK) {
+            return rc;
+        }
+        if (how != BOARD_RUN_COND) {
+            return exec_fail(x, "%s: no line %s '%s' within %.3g s",
+                             st->kind == STEP_EXPECT ? "expect" : "expect_line",
+                             st->kind == STEP_EXPECT ? "contains" : "matches", st->text,
+                             st->secs);
+        }
+        return EXEC_OK;
+    }
+    case STEP_REJECT: {
+        x->scan = uart_bridge_line_end(b->uart);
+        x->hit_found = false;
+        int rc = exec_run(x, t0 + (uint64_t)(st->secs * 1e9), cond_reject, NULL);
+        if (rc != EXEC_OK) {
+            return rc;
+        }
+        if (x->hit_found) {
+            const uart_line_t *l = uart_bridge_line(b->uart, x->hit);
+            return exec_fail(x, "reject: '%s' appeared: %s", st->text,
+                             l != NULL ? l->text : "?");
+        }
+        return EXEC_OK;
+    }
+    case STEP_CHECK_CAL:
+        return exec_check_cal(x, st, t0);
+    case STEP_FAULT:
+        return exec_fault(x, st);
+    case STEP_POWER_CYCLE:
+        board_power_cycle(b, st->secs);
+        x->cursor = uart_bridge_line_end(b->uart);
+        return EXEC_OK;
+    case STEP_RESET:
+    case STEP_BROWNOUT:
+        board_reset(b, st->kind == STEP_RESET ? BOARD_RESET_EXTERNAL : BOARD_RESET_BROWNOUT);
+        x->cursor = uart_bridge_line_end(b->uart);
+        return EXEC_OK;
+    case STEP_PNG:
+    case STEP_OLED_TEXT: {
+        const char *path = st->text[0] != '\0' ? st->text : b->host.png_path;
+        if (path == NULL) {
+            return exec_fail(x, "png: no file given and no --png");
+        }
+        oled_view_t v;
+        board_oled_view(b, &v);
+        int rc = st->kind == STEP_PNG ? png_out_write(path, &v) : png_out_write_text(path, &v);
+        if (rc != 0) {
+            return exec_fail(x, "cannot write %s", path);
+        }
+        board_log(b, "OLED picture (%u lit pixels) written to %s", (unsigned)oled_view_lit(&v),
+                  path);
+        return EXEC_OK;
+    }
+    case STEP_NOTE:
+        board_note(b, "note: %s", st->text);
+        return EXEC_OK;
+    case STEP_CUT_POWER:
+        eeprom_store_arm_cut(&b->eeprom, (uint32_t)st->n);
+        board_log(b, "power cut armed after %ld EEPROM byte writes", st->n);
+        return EXEC_OK;
+    case STEP_LOOP:
+        if (x->depth == MAX_LOOP_DEPTH) {
+            return exec_fail(x, "loops nested too deep");
+        }
+        x->loop[x->depth].open = (size_t)(st - x->s->steps);
+        x->loop[x->depth].left = st->n;
+        x->depth++;
+        return EXEC_OK;
+    case STEP_END:
+        if (x->depth > 0) {
+            long *left = &x->loop[x->depth - 1].left;
+            if (*left == 0 || --(*left) > 0) {
+                *next = x->loop[x->depth - 1].open + 1;
+            } else {
+                x->depth--;
+            }
+        }
+        return EXEC_OK;
+    default:
+        return exec_fail(x, "step not implemented");
+    }
+}
+
+static void print_diagnosis(const exec_t *x)
+{
+    uart_bridge_t *ub = x->b->uart;
+    uint64_t end = uart_bridge_line_end(ub);
+    uint64_t from = end > DIAG_LINES ? end - DIAG_LINES : 0;
+    printf("  last output lines (simulated time %.6f s):\n",
+           (double)board_now_ns(x->b) / 1e9);
+    for (uint64_t i = from; i < end; i++) {
+        const uart_line_t *l = uart_bridge_line(ub, i);
+        if (l != NULL) {
+            printf("  | [%10.6f] %s\n", (double)l->t_ns / 1e9, l->text);
+        }
+    }
+    const char *partial = uart_bridge_partial(ub);
+    if (partial[0] != '\0') {
+        printf("  | (no newline yet) %s\n", partial);
+    }
+}
+
+int scenario_run(scenario_t *s, board_t *b)
+{
+    exec_t x;
+    memset(&x, 0, sizeof(x));
+    x.s = s;
+    x.b = b;
+    size_t pc = 0;
+    int rc = EXEC_OK;
+    while (pc < s->count) {
+        size_t next = pc + 1;
+        rc = exec_step(&x, &s->steps[pc], &next);
+        if (rc != EXEC_OK) {
+            break;
+        }
+        pc = next;
+        uint64_t end = uart_bridge_line_end(b->uart);
+        uint64_t keep = end > KEEP_LINES ? end - KEEP_LINES : 0;
+        if (x.cursor < keep) {
+            keep = x.cursor;
+        }
+        uart_bridge_trim(b->uart, keep);
+        uint64_t now = board_now_ns(b);
+        physics_trim(b->phys, now > 5000000000u ? now - 5000000000u : 0);
+    }
+    uart_bridge_flush(b->uart);
+    fflush(stdout);
+    if (rc == EXEC_QUIT) {
+        board_log(b, "scenario stopped by the user");
+        return 2;
+    }
+    if (rc == EXEC_FAIL) {
+        printf("FAIL %s: line %d: %s\n", s->name, x.fail_line, x.fail);
+        print_diagnosis(&x);
+        board_log(b, "FAIL %s: line %d: %s", s->name, x.fail_line, x.fail);
+        fflush(stdout);
+        return 1;
+    }
+    if (rc == EXEC_ENDLESS_DONE) {
+        board_log(b, "endless scenario stopped by --max-time");
+    }
+    printf("PASS %s\n", s->name);
+    board_log(b, "PASS %s", s->name);
+    fflush(stdout);
+    return 0;
+}

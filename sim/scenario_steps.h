@@ -1,0 +1,85 @@
+/**
+ * @file scenario_steps.h
+ * @brief Internal: the parsed form of a scenario, shared by the parser (scenario.c) and the
+ * executor (scenario_run.c).
+ */
+#ifndef SCENARIO_STEPS_H
+#define SCENARIO_STEPS_H
+
+#include <regex.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "physics.h"
+#include "scenario.h"
+
+typedef enum {
+    STEP_BOARD = 0,
+    STEP_FIELD,
+    STEP_ORIENT,
+    STEP_HOLD,
+    STEP_ROTATE,
+    STEP_SPIN,
+    STEP_VIBRATE,
+    STEP_ACCEL,
+    STEP_SEND,
+    STEP_SENDRAW,
+    STEP_EXPECT,
+    STEP_EXPECT_LINE,
+    STEP_REJECT,
+    STEP_CHECK_CAL,
+    STEP_FAULT,
+    STEP_POWER_CYCLE,
+    STEP_RESET,
+    STEP_BROWNOUT,
+    STEP_PNG,
+    STEP_OLED_TEXT,
+    STEP_NOTE,
+    STEP_CUT_POWER,
+    STEP_LOOP,
+    STEP_END
+} step_kind_t;
+
+typedef enum {
+    FAULT_PORT_ABSENT = 0,   /* imu|oled absent on|off */
+    FAULT_ADDR_ABSENT,       /* absent <addr> on|off */
+    FAULT_NACK,              /* nack <addr> <n> */
+    FAULT_SDA_LOW,           /* sda_low <seconds> [clocks=<k|random>] */
+    FAULT_IMU_STUCK,
+    FAULT_MAG_FROZEN,
+    FAULT_IMU_NACK_AFTER     /* imu nack_after <n> (the model's own) */
+} fault_kind_t;
+
+typedef struct {
+    step_kind_t kind;
+    int line;
+    double secs;             /* duration or time-out */
+    double v[3];             /* angles, rates, field, acceleration */
+    double tol[3];           /* check_cal: acc, gyro, mag: every error */
+    double mean_tol[3];      /* check_cal: signed mean error per component; < 0 = off */
+    long n;                  /* records, loop count, cut count, nack n, clocks */
+    int axis;
+    phys_frame_t frame;
+    bool nowait;
+    bool on;
+    fault_kind_t fault;
+    char port[8];            /* "imu" / "oled" */
+    uint8_t addr;
+    char *text;              /* send / expect / reject / note / file names */
+    uint8_t *bytes;          /* sendraw */
+    size_t nbytes;
+    regex_t re;
+    bool has_re;
+    size_t match;            /* loop <-> end */
+} step_t;
+
+struct scenario {
+    char *path;
+    char *name;
+    step_t *steps;
+    size_t count;
+    scenario_board_t board;
+};
+
+#endif /* SCENARIO_STEPS_H */
