@@ -37,7 +37,13 @@ static void delay_ms_kicking(void *ctx, uint16_t ms)
     }
 }
 
-static const i2c_bus_t bus = { twi_transfer, delay_ms_kicking, 0 };
+static status_t bus_recover(void *ctx)
+{
+    (void)ctx;
+    return twi_recover();
+}
+
+static const i2c_bus_t bus = { twi_transfer, delay_ms_kicking, bus_recover, 0 };
 static mpu9250_t imu;
 static app_t app;
 static display_t display;

@@ -39,7 +39,8 @@ typedef struct {
     stream_t stream;
     uint8_t rate_hz;
     uint32_t next_record_ms;
-    bool have_sample;
+    bool have_sample;          /**< accelerometer and gyro have given a sample */
+    bool have_mag;             /**< the magnetometer has given a valid measurement */
     mpu9250_raw_t raw;         /**< last sample, chip frames */
     float accel_mps2[3];       /**< last sample, body frame, calibrated */
     float gyro_dps[3];

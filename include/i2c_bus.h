@@ -22,6 +22,11 @@ typedef struct i2c_bus {
                          uint8_t *rdata, uint8_t rlen);
     /** @brief Busy-wait at least @p ms milliseconds (device reset and start-up times). */
     void (*delay_ms)(void *ctx, uint16_t ms);
+    /**
+     * @brief Clear a stuck bus (clock SCL until SDA is released, STOP, re-init); may be NULL.
+     * Drivers call it after STATUS_BUS or STATUS_TIMEOUT before they try again.
+     */
+    status_t (*recover)(void *ctx);
     void *ctx;
 } i2c_bus_t;
 

@@ -60,6 +60,7 @@ void app_init(app_t *app, const mpu9250_t *dev, cal_status_t cal, float decl_deg
     app->rate_hz = APP_RATE_DEFAULT_HZ;
     app->next_record_ms = 0u;
     app->have_sample = false;
+    app->have_mag = false;
 }
 
 static const char *mag_name_P(const app_t *app)
@@ -223,6 +224,7 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw)
     imu_gyro_body_dps(raw->gyro, dev->cfg.gyro_fs, app->gyro_dps);
     if (dev->has_mag && raw->mag_new && !raw->mag_overflow) {
         imu_mag_body_ut(raw->mag, dev->asa, app->mag_ut);
+        app->have_mag = true;
     } else if (!dev->has_mag) {
         app->mag_ut[0] = app->mag_ut[1] = app->mag_ut[2] = 0.0f;
     }
@@ -316,7 +318,8 @@ static void record_angles(const app_t *app)
 
 void app_tick(app_t *app, uint32_t now_ms)
 {
-    if (app->stream == STREAM_OFF || !app->have_sample ||
+    /* no record until every fitted sensor has spoken: never a made-up zero field */
+    if (app->stream == STREAM_OFF || !app->have_sample || (app->dev->has_mag && !app->have_mag) ||
         (int32_t)(now_ms - app->next_record_ms) < 0) {
         return;
     }

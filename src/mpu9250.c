@@ -41,6 +41,10 @@ static status_t mpu_who_am_i(const mpu9250_t *dev, uint8_t *who)
         if (st == STATUS_OK) {
             break;
         }
+        if ((st == STATUS_BUS || st == STATUS_TIMEOUT) && dev->bus->recover != 0) {
+            /* a slave left holding SDA (e.g. after an MCU reset mid-read): clear the bus */
+            (void)dev->bus->recover(dev->bus->ctx);
+        }
         dev->bus->delay_ms(dev->bus->ctx, 5u);
     }
     return st;

@@ -136,6 +136,22 @@ static void test_mpu9250_init_waits_for_late_start(void)
     CHECK_EQ_INT(dev.imu, IMU_MPU9250);
 }
 
+static void test_mpu9250_init_clears_stuck_bus_and_retries(void)
+{
+    mpu9250_t dev;
+    board_with(0x71u, true);
+    f.nack_after = 0;
+    f.fail_with = STATUS_BUS;  /* the first attempt finds the bus stuck */
+    CHECK_EQ_INT(mpu9250_init(&dev, &f.bus, &MPU9250_CONFIG_DEFAULT), STATUS_OK);
+    CHECK_EQ_INT(f.recoveries, 1);
+    CHECK_EQ_INT(dev.imu, IMU_MPU9250);
+    /* a plain NACK (nothing there yet) is not a stuck bus: no recovery for it */
+    board_with(0x71u, true);
+    f.nack_after = 0;
+    CHECK_EQ_INT(mpu9250_init(&dev, &f.bus, &MPU9250_CONFIG_DEFAULT), STATUS_OK);
+    CHECK_EQ_INT(f.recoveries, 0);
+}
+
 static void put_be(uint8_t *p, int16_t v)
 {
     p[0] = (uint8_t)((uint16_t)v >> 8);
@@ -226,6 +242,7 @@ int main(void)
     RUN(test_mpu9250_init_rejects_unknown_who_am_i);
     RUN(test_mpu9250_init_reports_absent_imu_within_startup_time);
     RUN(test_mpu9250_init_waits_for_late_start);
+    RUN(test_mpu9250_init_clears_stuck_bus_and_retries);
     RUN(test_mpu9250_read_decodes_one_burst);
     RUN(test_mpu9250_read_reports_nack_in_middle_of_burst);
     RUN(test_mpu9250_init_fails_cleanly_on_nack_during_setup);

@@ -79,6 +79,13 @@ static void fake_delay(void *ctx, uint16_t ms)
     f->delay_total_ms += ms;
 }
 
+static status_t fake_recover(void *ctx)
+{
+    fake_i2c_t *f = (fake_i2c_t *)ctx;
+    f->recoveries++;
+    return STATUS_OK;
+}
+
 void fake_i2c_init(fake_i2c_t *f)
 {
     memset(f, 0, sizeof *f);
@@ -86,6 +93,7 @@ void fake_i2c_init(fake_i2c_t *f)
     f->fail_with = STATUS_NACK;
     f->bus.transfer = fake_transfer;
     f->bus.delay_ms = fake_delay;
+    f->bus.recover = fake_recover;
     f->bus.ctx = f;
 }
 

@@ -34,6 +34,7 @@ typedef struct {
     status_t fail_with;        /**< status returned for the injected failure */
     uint32_t delay_total_ms;   /**< sum of delay_ms calls */
     uint32_t bus_bytes;        /**< bytes on the bus, address bytes included */
+    uint16_t recoveries;       /**< calls of bus.recover */
     uint16_t nlog;
     fake_i2c_xfer_t log[FAKE_I2C_LOG];
     i2c_bus_t bus;
