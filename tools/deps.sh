@@ -8,6 +8,8 @@ case "${1:-sim}" in
     fuzz)  pkgs="clang" ;;
     *) echo "deps.sh: unknown set '$1'" >&2; exit 2 ;;
 esac
+# DEPS_EXTRA adds packages (the build tests use it to check the not-root message)
+pkgs="$pkgs ${DEPS_EXTRA:-}"
 missing=""
 for p in $pkgs; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

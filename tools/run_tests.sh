@@ -14,6 +14,9 @@ for t in "$host_dir"/test_*; do
     fi
     cat "$out/$name.log"
 done > "$out/host.txt"
+for t in test/scripts/test_*.sh; do
+    [ -x "$t" ] && "$t" "$elf" "$host_dir"
+done >> "$out/host.txt" 2>&1
 cat "$out/host.txt"
 
 # Scenario tests run two at a time; each prints one PASS/FAIL line (details on failure).
