@@ -62,13 +62,19 @@ static const char *reset_name_P(reset_cause_t cause)
     }
 }
 
-static cal_status_t stored_cal_status(void)
+static void eeprom_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
 {
-    uint8_t first = 0xFFu;
-    nvm_read(0u, &first, 1u);
-    /* A blank EEPROM reads 0xFF. No record format is defined yet: anything else is invalid. */
-    return (first == 0xFFu) ? CAL_NONE : CAL_INVALID;
+    (void)ctx;
+    nvm_read(addr, dst, len);
 }
+
+static void eeprom_write(void *ctx, uint16_t addr, const void *src, uint16_t len)
+{
+    (void)ctx;
+    (void)nvm_update(addr, src, len);
+}
+
+static const nvm_if_t eeprom = { eeprom_read, eeprom_write, 0 };
 
 static void uart_sink(char c)
 {
@@ -156,7 +162,7 @@ int main(void)
     }
     display_init(&display, &bus);
 
-    app_init(&app, &imu, stored_cal_status(), 0.0f);
+    app_init(&app, &imu, &eeprom);
     app_report_boot(&app, reset_name_P(wdt_reset_cause()));
     if (imu.imu == IMU_NONE) {
         term_puts_P(PSTR("# no IMU answered at 0x68: check SDA (A4), SCL (A5), power and GND"));

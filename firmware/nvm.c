@@ -10,6 +10,7 @@
 #include <avr/eeprom.h>
 
 #include "nvm.h"
+#include "wdt.h"
 
 #define NVM_ERASED 0xFFu
 
@@ -47,6 +48,9 @@ uint16_t nvm_update(uint16_t addr, const void *src, uint16_t len)
         /* Compare first: an unchanged byte costs neither the 3.3 ms write nor a wear cycle
          * (HARDWARE.md 6.1: 100,000 cycles per cell). */
         if (eeprom_read_byte(cell) != in[i]) {
+            /* a byte takes 3.3 ms (DS Table 5-2); a whole record is ~0.4 s, close to the
+             * watchdog's 0.5 s: keep it fed while the EEPROM works */
+            wdt_kick();
             eeprom_update_byte(cell, in[i]);
             ++written;
         }

@@ -9,6 +9,8 @@
 
 #include <stdbool.h>
 #include <stdint.h>
+#include "cal_store.h"
+#include "calib.h"
 #include "line_reader.h"
 #include "mpu9250.h"
 
@@ -34,8 +36,9 @@ typedef enum {
 typedef struct {
     line_reader_t line;
     const mpu9250_t *dev;      /**< detected sensors (dev->imu = IMU_NONE: nothing answered) */
+    const nvm_if_t *nvm;       /**< where the calibration record lives */
     cal_status_t cal;
-    float decl_deg;
+    calib_t calib;             /**< in force (identity parts where not calibrated) */
     stream_t stream;
     uint8_t rate_hz;
     uint32_t next_record_ms;
@@ -45,10 +48,14 @@ typedef struct {
     float accel_mps2[3];       /**< last sample, body frame, calibrated */
     float gyro_dps[3];
     float mag_ut[3];
+    float mag_uncal_ut[3];     /**< last valid field, body frame, ASA applied, uncalibrated */
 } app_t;
 
-/** @brief Defaults after reset: stream angles at 10 records per second. */
-void app_init(app_t *app, const mpu9250_t *dev, cal_status_t cal, float decl_deg);
+/**
+ * @brief Defaults after reset: stream angles at 10 records per second; the calibration and the
+ * declination are loaded from @p nvm (cal=none on a blank one, cal=invalid on a bad one).
+ */
+void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm);
 
 /** @brief Print the @boot event; @p reset_P is "power", "external", "wdt" or "brownout". */
 void app_report_boot(const app_t *app, const char *reset_P);

@@ -50,12 +50,21 @@ static void bad_argument(const char *text_P)
     error_line(PSTR("bad-argument"), text_P);
 }
 
-void app_init(app_t *app, const mpu9250_t *dev, cal_status_t cal, float decl_deg)
+static cal_status_t status_of(cal_store_status_t st, const calib_t *c)
+{
+    if (st == CAL_STORE_INVALID) {
+        return CAL_INVALID;
+    }
+    /* a record holding only the declination is no calibration */
+    return (st == CAL_STORE_LOADED && c->flags != 0u) ? CAL_LOADED : CAL_NONE;
+}
+
+void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
 {
     line_reader_init(&app->line);
     app->dev = dev;
-    app->cal = cal;
-    app->decl_deg = decl_deg;
+    app->nvm = nvm;
+    app->cal = status_of(cal_store_load(nvm, &app->calib), &app->calib);
     app->stream = STREAM_ANGLES;
     app->rate_hz = APP_RATE_DEFAULT_HZ;
     app->next_record_ms = 0u;
@@ -92,7 +101,9 @@ static const char HELP[] PROGMEM =
     "#   info                 firmware, sensors, calibration, stream and rate\n"
     "#   stream <name>        angles|sensors|cal|raw|motioncal|off\n"
     "#   rate <hz>            data records per second, 1..100\n"
-    "#   decl <degrees>       magnetic declination, -180..180\n";
+    "#   decl <degrees>       magnetic declination, -180..180 (stored)\n"
+    "#   cal show             the calibration in force\n"
+    "#   cal clear            forget the calibration (defaults in force)\n";
 
 static void cmd_help(void)
 {
@@ -113,7 +124,7 @@ static void cmd_info(const app_t *app)
     key_P(PSTR("mag"), mag_name_P(app));
     key_P(PSTR("cal"), cal_name_P(app->cal));
     term_puts_P(PSTR(" decl="));
-    term_fixed(app->decl_deg, 2u);
+    term_fixed(app->calib.decl_deg, 2u);
     key_P(PSTR("stream"), list_name_P(STREAM_NAMES, (uint8_t)app->stream));
     term_puts_P(PSTR(" rate="));
     term_u32(app->rate_hz);
@@ -159,6 +170,74 @@ static void cmd_rate(app_t *app, uint8_t argc, char **argv)
     term_eol();
 }
 
+/* Store a new calibration record and put it in force; false (and a message) if refused. */
+static bool save(app_t *app, const calib_t *next)
+{
+    if (cal_store_save(app->nvm, next) != STATUS_OK) {
+        bad_argument(PSTR("value out of the plausible range: nothing stored"));
+        return false;
+    }
+    app->calib = *next;
+    return true;
+}
+
+static void floats(const float *v, uint8_t n, uint8_t decimals)
+{
+    for (uint8_t i = 0u; i < n; i++) {
+        if (i > 0u) {
+            term_putc(',');
+        }
+        term_fixed(v[i], decimals);
+    }
+}
+
+static void cmd_cal_show(const app_t *app)
+{
+    const calib_t *c = &app->calib;
+    term_puts_P(PSTR("= cal status="));
+    term_puts_P(cal_name_P(app->cal));
+    term_eol();
+    term_puts_P(PSTR("= cal gyro bias="));
+    floats(c->gyro_bias_dps, 3u, 3u);
+    term_puts_P((c->flags & CALIB_HAS_GYRO) ? PSTR(" source=measured") : PSTR(" source=default"));
+    term_eol();
+    term_puts_P(PSTR("= cal accel offset="));
+    floats(c->accel_offset_mps2, 3u, 4u);
+    term_puts_P(PSTR(" matrix="));
+    floats(&c->accel_m[0][0], 9u, 4u);
+    term_puts_P((c->flags & CALIB_HAS_ACCEL) ? PSTR(" source=measured") : PSTR(" source=default"));
+    term_eol();
+    term_puts_P(PSTR("= cal mag offset="));
+    floats(c->mag_offset_ut, 3u, 3u);
+    term_puts_P(PSTR(" matrix="));
+    floats(&c->mag_m[0][0], 9u, 4u);
+    term_puts_P(PSTR(" field="));
+    term_fixed(c->mag_field_ut, 2u);
+    term_puts_P((c->flags & CALIB_HAS_MAG) ? PSTR(" source=measured") : PSTR(" source=default"));
+    term_eol();
+    term_puts_P(PSTR("= decl "));
+    term_fixed(c->decl_deg, 2u);
+    term_eol();
+}
+
+static void cmd_cal(app_t *app, uint8_t argc, char **argv)
+{
+    if (argc == 2u && cmd_word_is(argv[1], PSTR("show"))) {
+        cmd_cal_show(app);
+    } else if (argc == 2u && cmd_word_is(argv[1], PSTR("clear"))) {
+        calib_t next;
+        calib_identity(&next);
+        next.decl_deg = app->calib.decl_deg;  /* the declination is a setting, not a calibration */
+        if (save(app, &next)) {
+            app->cal = CAL_NONE;
+            term_puts_P(PSTR("= cal cleared"));
+            term_eol();
+        }
+    } else {
+        bad_argument(PSTR("usage: cal show|clear"));
+    }
+}
+
 static void cmd_decl(app_t *app, uint8_t argc, char **argv)
 {
     float deg = 0.0f;
@@ -166,7 +245,11 @@ static void cmd_decl(app_t *app, uint8_t argc, char **argv)
         bad_argument(PSTR("usage: decl <degrees>, -180..180"));
         return;
     }
-    app->decl_deg = deg;
+    calib_t next = app->calib;
+    next.decl_deg = deg;
+    if (!save(app, &next)) {
+        return;
+    }
     term_puts_P(PSTR("= decl "));
     term_fixed(deg, 2u);
     term_eol();
@@ -197,6 +280,8 @@ void app_run_line(app_t *app, char *line)
         cmd_rate(app, argc, argv);
     } else if (cmd_word_is(argv[0], PSTR("decl"))) {
         cmd_decl(app, argc, argv);
+    } else if (cmd_word_is(argv[0], PSTR("cal"))) {
+        cmd_cal(app, argc, argv);
     } else {
         error_line(PSTR("unknown-command"), PSTR("type 'help' for the list"));
     }
@@ -221,12 +306,21 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw)
     const mpu9250_t *dev = app->dev;
     app->raw = *raw;
     imu_accel_body_mps2(raw->accel, dev->cfg.accel_fs, app->accel_mps2);
+    calib_apply_accel(&app->calib, app->accel_mps2);
     imu_gyro_body_dps(raw->gyro, dev->cfg.gyro_fs, app->gyro_dps);
+    calib_apply_gyro(&app->calib, app->gyro_dps);
     if (dev->has_mag && raw->mag_new && !raw->mag_overflow) {
-        imu_mag_body_ut(raw->mag, dev->asa, app->mag_ut);
+        imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
+        for (uint8_t i = 0u; i < 3u; i++) {
+            app->mag_ut[i] = app->mag_uncal_ut[i];
+        }
+        calib_apply_mag(&app->calib, app->mag_ut);
         app->have_mag = true;
     } else if (!dev->has_mag) {
-        app->mag_ut[0] = app->mag_ut[1] = app->mag_ut[2] = 0.0f;
+        for (uint8_t i = 0u; i < 3u; i++) {
+            app->mag_ut[i] = 0.0f;
+            app->mag_uncal_ut[i] = 0.0f;
+        }
     }
     app->have_sample = true;
 }
@@ -277,9 +371,14 @@ static int32_t round_i32(float v)
     return (int32_t)(v < 0.0f ? v - 0.5f : v + 0.5f);
 }
 
-/* MotionCal's Raw: line: accel 8192 per g, gyro 16 per deg/s, mag 10 per uT, body frame. */
+/* MotionCal's Raw: line: accel 8192 per g, gyro 16 per deg/s, mag 10 per uT, body frame,
+ * uncalibrated (MotionCal fits the raw data itself). */
 static void record_motioncal(const app_t *app)
 {
+    float acc[3];
+    float gyr[3];
+    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, acc);
+    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, gyr);
     term_puts_P(PSTR("Raw:"));
     for (uint8_t i = 0u; i < 9u; i++) {
         if (i > 0u) {
@@ -287,11 +386,11 @@ static void record_motioncal(const app_t *app)
         }
         float v;
         if (i < 3u) {
-            v = app->accel_mps2[i] * (8192.0f / IMU_G_MPS2);
+            v = acc[i] * (8192.0f / IMU_G_MPS2);
         } else if (i < 6u) {
-            v = app->gyro_dps[i - 3u] * 16.0f;
+            v = gyr[i - 3u] * 16.0f;
         } else {
-            v = app->mag_ut[i - 6u] * 10.0f;
+            v = app->mag_uncal_ut[i - 6u] * 10.0f;
         }
         term_i32(round_i32(v));
     }
@@ -304,7 +403,7 @@ static void record_angles(const app_t *app)
     float pitch;
     angles_accel_roll_pitch(app->accel_mps2, &roll, &pitch);
     const float heading = app->dev->has_mag ?
-        angles_wrap360(angles_mag_heading(app->mag_ut, roll, pitch) + app->decl_deg) : 0.0f;
+        angles_wrap360(angles_mag_heading(app->mag_ut, roll, pitch) + app->calib.decl_deg) : 0.0f;
     field(PSTR("roll"), true);
     term_fixed(roll, 2u);
     field(PSTR("pitch"), false);

@@ -29,6 +29,21 @@ static void clear(void)
 
 static mpu9250_t dev;
 static app_t app;
+static uint8_t eeprom[1024];
+
+static void mem_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
+{
+    (void)ctx;
+    memcpy(dst, &eeprom[addr], len);
+}
+
+static void mem_write(void *ctx, uint16_t addr, const void *src, uint16_t len)
+{
+    (void)ctx;
+    memcpy(&eeprom[addr], src, len);
+}
+
+static const nvm_if_t nvm = { mem_read, mem_write, 0 };
 
 static void setup(imu_kind_t imu, bool has_mag)
 {
@@ -38,7 +53,8 @@ static void setup(imu_kind_t imu, bool has_mag)
     dev.asa[0] = dev.asa[1] = dev.asa[2] = 128u;
     dev.cfg = MPU9250_CONFIG_DEFAULT;
     term_init(sink);
-    app_init(&app, &dev, CAL_NONE, 0.0f);
+    memset(eeprom, 0xFF, sizeof eeprom);
+    app_init(&app, &dev, &nvm);
     clear();
 }
 
@@ -58,7 +74,8 @@ static void test_app_boot_line_has_every_field(void)
     app_report_boot(&app, "wdt");
     CHECK_STR(out, "@boot fw=" FW_VERSION " imu=mpu6500 mag=none cal=none reset=wdt\r\n");
     setup(IMU_NONE, false);
-    app.cal = CAL_INVALID;
+    memset(eeprom, 0x00, sizeof eeprom);  /* something stored, but no valid record */
+    app_init(&app, &dev, &nvm);
     app_report_boot(&app, "external");
     CHECK_STR(out, "@boot fw=" FW_VERSION " imu=none mag=none cal=invalid reset=external\r\n");
 }
@@ -128,6 +145,55 @@ static void test_app_decl_accepts_range_and_confirms(void)
     clear();
     type("decl 180\n");
     CHECK_STR(out, "= decl 180.00\r\n");
+}
+
+static void reboot(void)
+{
+    app_init(&app, &dev, &nvm);  /* a power cycle: the EEPROM stays */
+    clear();
+}
+
+static void test_app_decl_is_stored_and_survives_reset(void)
+{
+    setup(IMU_MPU9250, true);
+    type("decl 4.75\n");
+    reboot();
+    type("info\n");
+    CHECK(strstr(out, " decl=4.75 ") != NULL);
+    /* a declination alone is no calibration */
+    app_report_boot(&app, "power");
+    CHECK(strstr(out, " cal=none ") != NULL);
+}
+
+static void test_app_cal_show_and_clear(void)
+{
+    setup(IMU_MPU9250, true);
+    app.calib.gyro_bias_dps[0] = 1.25f;  /* as a finished gyro calibration leaves it */
+    app.calib.flags = CALIB_HAS_GYRO;
+    CHECK_EQ_INT(cal_store_save(&nvm, &app.calib), STATUS_OK);
+    type("decl -2\n");
+    reboot();
+    app_report_boot(&app, "power");
+    CHECK(strstr(out, " cal=loaded ") != NULL);
+    clear();
+    type("cal show\n");
+    CHECK(strstr(out, "= cal status=loaded\r\n") != NULL);
+    CHECK(strstr(out, "= cal gyro bias=1.250,0.000,0.000 source=measured\r\n") != NULL);
+    CHECK(strstr(out, "= cal accel offset=0.0000,0.0000,0.0000 matrix=1.0000,0.0000,0.0000,"
+                      "0.0000,1.0000,0.0000,0.0000,0.0000,1.0000 source=default\r\n") != NULL);
+    CHECK(strstr(out, "= decl -2.00\r\n") != NULL);
+    clear();
+    type("cal clear\n");
+    CHECK_STR(out, "= cal cleared\r\n");
+    reboot();
+    app_report_boot(&app, "power");
+    CHECK(strstr(out, " cal=none ") != NULL);
+    clear();
+    type("info\n");
+    CHECK(strstr(out, " decl=-2.00 ") != NULL);  /* clearing the calibration keeps the setting */
+    clear();
+    type("cal sideways\n");
+    CHECK(strncmp(out, "! bad-argument", 14) == 0);
 }
 
 static void test_app_line_too_long_is_discarded_whole(void)
@@ -270,6 +336,8 @@ int main(void)
     RUN(test_app_unknown_command_gets_its_code);
     RUN(test_app_bad_arguments_change_nothing);
     RUN(test_app_decl_accepts_range_and_confirms);
+    RUN(test_app_decl_is_stored_and_survives_reset);
+    RUN(test_app_cal_show_and_clear);
     RUN(test_app_line_too_long_is_discarded_whole);
     RUN(test_app_no_imu_refuses_streams_but_answers);
     RUN(test_app_streams_at_the_set_rate);

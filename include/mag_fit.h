@@ -1,0 +1,184 @@
+/**
+ * @file mag_fit.h
+ * @brief Hard/soft-iron magnetometer calibration computed on the board from running sums
+ * (PAPER.txt 2.2.3, eqs. 19-20): an algebraic least-squares ellipsoid fit
+ * a x^2 + b y^2 + c z^2 + 2d xy + 2e xz + 2f yz + 2g x + 2h y + 2i z = 1, without a sample buffer.
+ *
+ * Use: mag_fit_init(); mag_fit_add() for every raw sample while the board is turned through all
+ * directions (mag_fit_coverage_pct() shows the progress); then mag_fit_solve_begin() and
+ * mag_fit_solve_step() until it stops returning MAG_FIT_BUSY (each step is bounded, so a sampler
+ * keeps running between steps); then mag_fit_solve_result(). The result is calibrated =
+ * W (m - centre) with W symmetric and det W = 1, so |calibrated| = field strength, in the units of
+ * the input. mag_fit_transform() re-expresses it in another frame (body axes, uT).
+ *
+ * Everything works in the sensor's own frame and counts: on the board the AK8963 16-bit counts
+ * before the ASA adjustment. Accumulation is exact integer arithmetic; the solve is float.
+ */
+#ifndef MAG_FIT_H
+#define MAG_FIT_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+/** Largest accepted |m - ref| per axis, counts (ref = the first sample). See mag_fit_add(). */
+#define MAG_FIT_D_MAX 2047
+/** Largest sample count: MAG_FIT_N_MAX * MAG_FIT_D_MAX^4 < 2^63 keeps every int64 sum exact. */
+#define MAG_FIT_N_MAX 524287uL
+/** Number of monomial sums x^a y^b z^c, 1 <= a+b+c <= 4 (the count n is kept apart). */
+#define MAG_FIT_NSUM 34u
+/** Direction bins: cube map, 6 faces x 3 x 3, split at +-1/4 (solid angles within +-4 %). */
+#define MAG_FIT_BINS 54u
+
+/** Outcome of a solve. Refusals are negative; a refused fit produces no result. */
+typedef enum {
+    MAG_FIT_OK = 0,
+    MAG_FIT_BUSY = 1,               /**< call mag_fit_solve_step() again */
+    MAG_FIT_ERR_SAMPLES = -1,       /**< fewer samples than cfg.min_samples */
+    MAG_FIT_ERR_COVERAGE = -2,      /**< too few direction bins, or directions too one-sided */
+    MAG_FIT_ERR_ILL = -3,           /**< normal equations ill-conditioned (data degenerate) */
+    MAG_FIT_ERR_NOT_ELLIPSOID = -4, /**< the fitted quadric is not an ellipsoid */
+    MAG_FIT_ERR_RESIDUAL = -5,      /**< residual above cfg.max_residual_pct */
+    MAG_FIT_ERR_FIELD = -6,         /**< field strength outside [cfg.min_field, cfg.max_field] */
+    MAG_FIT_ERR_STATE = -7          /**< step without begin, or a null argument */
+} mag_fit_status_t;
+
+/**
+ * Running sums of the samples (caller-allocated, about 300 bytes). Treat as opaque. All sums are
+ * of d = m - ref, exact in int64 (bounds above).
+ */
+typedef struct {
+    int64_t s[MAG_FIT_NSUM]; /**< sums of d^(a,b,c), order of mag_fit.c's monomial table */
+    uint32_t n;              /**< accepted samples */
+    int16_t ref[3];          /**< origin of the sums: first sample, moved to the centre by a solve */
+    int16_t min[3];          /**< per-axis extremes of the accepted samples (absolute counts) */
+    int16_t max[3];
+    uint8_t bins[(MAG_FIT_BINS + 7u) / 8u]; /**< direction bins visited (bitmap) */
+    uint8_t solving;         /**< a solve is running: samples are refused */
+} mag_fit_t;
+
+/** Acceptance gates of a solve. mag_fit_config_default() gives the defaults. */
+typedef struct {
+    uint32_t min_samples;   /**< refuse below this many samples */
+    uint8_t min_coverage_pct; /**< refuse below this share of direction bins, 0..100 */
+    uint8_t min_spread_pct; /**< refuse below this direction spread (see mag_fit_result_t) */
+    bool field_gate;        /**< check min_field <= field * field_scale <= max_field */
+    float max_residual_pct; /**< refuse above this residual (see mag_fit_result_t) */
+    float field_scale;      /**< output units per count, geometric mean over the axes */
+    float min_field;        /**< output units */
+    float max_field;        /**< output units */
+} mag_fit_config_t;
+
+/** A fit: calibrated = w (m - centre), |calibrated| ~= field. */
+typedef struct {
+    float centre[3];      /**< hard iron, input units */
+    float w[3][3];        /**< soft iron, symmetric, det 1 (a pure shape) */
+    float field;          /**< geometric-mean radius of the ellipsoid = field strength, input units */
+    float residual_pct;   /**< 100 * RMS over the samples of (rho^2 - 1) / 2, rho = |w (m - c)| /
+                               field: to first order the RMS relative radial error */
+    uint8_t coverage_pct; /**< share of the direction bins visited */
+    uint8_t spread_pct;   /**< 100 * 3 * smallest eigenvalue of the covariance of the calibrated
+                               unit vectors: 100 for a uniform sphere, 25 for a hemisphere */
+    uint32_t n;           /**< samples used */
+} mag_fit_result_t;
+
+/** Work area of a solve (caller-allocated, about 280 bytes; needed only while solving). */
+typedef struct {
+    mag_fit_t *fit;
+    mag_fit_config_t cfg;
+    mag_fit_status_t status;
+    uint8_t phase;
+    uint8_t idx;
+    uint8_t line;
+    uint8_t sweep;
+    int16_t k[3];      /**< shift of the sums, counts */
+    float inv[5];      /**< 1 / (n s^deg), deg 0..4: sums to normalised moments */
+    float s;           /**< scale of the normalised coordinates, counts */
+    float e2;          /**< mean squared algebraic residual, accumulated */
+    float p[9];        /**< solution a b c d e f g h i (normalised coordinates) */
+    union {
+        float l[45];   /**< packed lower triangle of the normal matrix, then its Cholesky factor */
+        struct {
+            float a[3][3]; /**< matrix being diagonalised */
+            float v[3][3]; /**< eigenvectors (columns) */
+            float g[3][3]; /**< product scratch */
+            float sq[3];   /**< sqrt of the normalised eigenvalues times R' */
+            float gamma;   /**< 1 + c'^T A c' */
+        } e;
+    } u;
+    mag_fit_result_t res;
+} mag_fit_solver_t;
+
+/** @brief Default gates: 500 samples, 60 % bins, 40 % spread, residual 10 %, field 15..100 uT
+ * with field_scale 1 (set field_scale to the units per count, or clear field_gate). */
+void mag_fit_config_default(mag_fit_config_t *cfg);
+
+/** @brief Empty the accumulator. */
+void mag_fit_init(mag_fit_t *fit);
+
+/**
+ * @brief Add one raw sample (counts, sensor frame). Per-sample cost: 34 int64 additions, 6
+ * 16x16->32, 25 32x32->64 multiplies (no general 64x64 multiply).
+ * @return false if the sample was ignored: |m - ref| > MAG_FIT_D_MAX on an axis, n at
+ * MAG_FIT_N_MAX, or a solve running.
+ */
+bool mag_fit_add(mag_fit_t *fit, const int16_t m[3]);
+
+/** @brief Number of accepted samples. */
+uint32_t mag_fit_count(const mag_fit_t *fit);
+
+/**
+ * @brief Share of the direction bins visited, 0..100. Directions are taken from the min/max
+ * midpoint as it stood when each sample arrived, so early samples mark bins with a poor centre
+ * estimate (the figure is optimistic early on; the spread gate of the solve is not).
+ */
+uint8_t mag_fit_coverage_pct(const mag_fit_t *fit);
+
+/**
+ * @brief Per-axis min/max reference calibration (what common Arduino libraries do):
+ * calibrated = (m - offset) * scale, offset = (max + min) / 2, scale = mean half-range / half-range.
+ * @return false (outputs zero) if an axis has no range.
+ */
+bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
+
+/**
+ * @brief Start a solve. Samples are refused until it ends. The sums are re-referenced in place to
+ * the min/max midpoint, exactly, so the accumulator stays valid for more samples and another
+ * solve after a refusal. The solver keeps a pointer to @p fit and a copy of @p cfg.
+ */
+void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg);
+
+/**
+ * @brief Run one bounded step of the solve (under about 16,000 AVR cycles).
+ * @return MAG_FIT_BUSY while more steps are needed, then the final status (repeated if called
+ * again).
+ */
+mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv);
+
+/** @brief The result, or NULL unless the solve ended with MAG_FIT_OK. */
+const mag_fit_result_t *mag_fit_solve_result(const mag_fit_solver_t *sv);
+
+/**
+ * @brief The figures computed so far, also after a refusal, for messages: coverage_pct and n
+ * always; spread_pct, residual_pct and field once the fit got that far (a COVERAGE refusal with
+ * coverage_pct above the gate came from the spread). Not a calibration unless the status is OK.
+ */
+const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv);
+
+/** @brief Convenience for the host and tests: begin, step until done, copy the result. */
+mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
+                               mag_fit_result_t *out);
+
+/**
+ * @brief Re-express a fit in the frame y = T x (e.g. T = diagonal units per count times the
+ * sensor-to-body signed permutation): centre_y = T centre, A_y = T^-T A_x T^-1 with
+ * A = (W / field)^2, then W_y = field_y A_y^(1/2), symmetric again, field_y = field |det T|^(1/3).
+ * |W_y (T m - centre_y)| / field_y equals |W (m - centre)| / field for every m. Runs a full 3x3
+ * Jacobi decomposition (not split into steps).
+ * @return false (out untouched) if T is singular or the input is not a valid fit.
+ */
+bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out);
+
+/** @brief Apply a fit: out = w (m - centre). */
+void mag_fit_apply(const mag_fit_result_t *r, const float m[3], float out[3]);
+
+#endif /* MAG_FIT_H */

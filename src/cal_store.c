@@ -1,0 +1,145 @@
+/**
+ * @file cal_store.c
+ * @brief Two-slot calibration record.
+ */
+#include <stddef.h>
+#include <string.h>
+#include "cal_store.h"
+#include "crc16.h"
+
+#define MAGIC0 0x4Du  /* 'M' */
+#define MAGIC1 0x47u  /* 'G' */
+#define OFF_VERSION 2u
+#define OFF_SEQ 3u
+#define OFF_VALUES 4u
+#define N_VALUES 29u
+#define OFF_FLAGS (OFF_VALUES + 4u * N_VALUES)   /* 120 */
+#define OFF_CRC (OFF_FLAGS + 1u)                  /* 121 */
+
+/* The record holds calib_t's 29 floats in declaration order, which is their order in memory:
+ * the struct starts with them and has no padding between members of one type. Checked here at
+ * compile time, on the host and on the AVR alike. */
+typedef char calib_floats_first[(offsetof(calib_t, flags) == 4u * N_VALUES &&
+                                  offsetof(calib_t, accel_offset_mps2) == 0u) ? 1 : -1];
+
+void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN])
+{
+    rec[0] = MAGIC0;
+    rec[1] = MAGIC1;
+    rec[OFF_VERSION] = CAL_STORE_VERSION;
+    rec[OFF_SEQ] = seq;
+    /* IEEE-754 single, little-endian: the byte order of both the AVR and x86 hosts */
+    memcpy(&rec[OFF_VALUES], c, 4u * N_VALUES);
+    rec[OFF_FLAGS] = c->flags;
+    const uint16_t crc = crc16_ccitt(0xFFFFu, rec, OFF_CRC);
+    rec[OFF_CRC] = (uint8_t)(crc & 0xFFu);
+    rec[OFF_CRC + 1u] = (uint8_t)(crc >> 8);
+}
+
+bool cal_store_decode(const uint8_t rec[CAL_STORE_RECORD_LEN], calib_t *out, uint8_t *seq)
+{
+    if (rec[0] != MAGIC0 || rec[1] != MAGIC1 || rec[OFF_VERSION] != CAL_STORE_VERSION) {
+        return false;
+    }
+    const uint16_t crc = crc16_ccitt(0xFFFFu, rec, OFF_CRC);
+    if (rec[OFF_CRC] != (uint8_t)(crc & 0xFFu) || rec[OFF_CRC + 1u] != (uint8_t)(crc >> 8)) {
+        return false;
+    }
+    calib_t c;
+    memcpy(&c, &rec[OFF_VALUES], 4u * N_VALUES);
+    c.flags = rec[OFF_FLAGS];
+    if (!calib_is_plausible(&c)) {
+        return false;
+    }
+    *out = c;
+    *seq = rec[OFF_SEQ];
+    return true;
+}
+
+/* Sequence numbers wrap: b is newer than a when it is ahead by 1..127. */
+static bool seq_newer(uint8_t b, uint8_t a)
+{
+    const uint8_t d = (uint8_t)(b - a);
+    return d != 0u && d < 128u;
+}
+
+/* What the two slots hold. Only the newest record's values are kept: the stack of a 2 KB part
+ * has no room for two copies (and records are re-read instead of cached). */
+typedef struct {
+    bool blank[2];
+    uint8_t seq[2];
+    int8_t newest;  /* -1: none valid */
+} scan_t;
+
+static void scan(const nvm_if_t *nvm, scan_t *s, calib_t *newest)
+{
+    uint8_t rec[CAL_STORE_RECORD_LEN];
+    calib_t c;
+    s->newest = -1;
+    for (uint8_t i = 0u; i < 2u; i++) {
+        nvm->read(nvm->ctx, (uint16_t)(i * CAL_STORE_SLOT_SIZE), rec, CAL_STORE_RECORD_LEN);
+        s->blank[i] = (rec[0] == 0xFFu);  /* erased, or a save that never finished */
+        if (cal_store_decode(rec, &c, &s->seq[i]) &&
+            (s->newest < 0 || seq_newer(s->seq[i], s->seq[s->newest]))) {
+            s->newest = (int8_t)i;
+            if (newest != 0) {
+                *newest = c;
+            }
+        }
+    }
+}
+
+cal_store_status_t cal_store_load(const nvm_if_t *nvm, calib_t *out)
+{
+    scan_t s;
+    scan(nvm, &s, out);
+    if (s.newest >= 0) {
+        return CAL_STORE_LOADED;
+    }
+    calib_identity(out);
+    return (s.blank[0] && s.blank[1]) ? CAL_STORE_BLANK : CAL_STORE_INVALID;
+}
+
+/* True when the slot at @p base holds exactly @p rec (compared in small pieces). */
+static bool slot_equals(const nvm_if_t *nvm, uint16_t base, const uint8_t *rec)
+{
+    uint8_t chunk[16];
+    for (uint8_t off = 0u; off < CAL_STORE_RECORD_LEN; off = (uint8_t)(off + sizeof chunk)) {
+        uint8_t n = (uint8_t)(CAL_STORE_RECORD_LEN - off);
+        if (n > sizeof chunk) {
+            n = sizeof chunk;
+        }
+        nvm->read(nvm->ctx, (uint16_t)(base + off), chunk, n);
+        if (memcmp(chunk, &rec[off], n) != 0) {
+            return false;
+        }
+    }
+    return true;
+}
+
+status_t cal_store_save(const nvm_if_t *nvm, const calib_t *c)
+{
+    if (!calib_is_plausible(c)) {
+        return STATUS_ARG;
+    }
+    scan_t s;
+    scan(nvm, &s, 0);
+    uint8_t seq = 0u;
+    uint8_t target = 0u;
+    uint8_t rec[CAL_STORE_RECORD_LEN];
+    if (s.newest >= 0) {
+        cal_store_encode(c, s.seq[s.newest], rec);
+        if (slot_equals(nvm, (uint16_t)((uint8_t)s.newest * CAL_STORE_SLOT_SIZE), rec)) {
+            return STATUS_OK;  /* unchanged: no write at all */
+        }
+        seq = (uint8_t)(s.seq[s.newest] + 1u);
+        target = (uint8_t)(1u - (uint8_t)s.newest);
+    }
+    cal_store_encode(c, seq, rec);
+    const uint16_t base = (uint16_t)(target * CAL_STORE_SLOT_SIZE);
+    static const uint8_t erased = 0xFFu;
+    nvm->write(nvm->ctx, base, &erased, 1u);
+    nvm->write(nvm->ctx, (uint16_t)(base + 1u), &rec[1], (uint16_t)(CAL_STORE_RECORD_LEN - 1u));
+    nvm->write(nvm->ctx, base, rec, 1u);
+    return STATUS_OK;
+}
