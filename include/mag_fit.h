@@ -26,7 +26,7 @@
 #define MAG_FIT_N_MAX 524287uL
 /** Number of monomial sums x^a y^b z^c, 1 <= a+b+c <= 4 (the count n is kept apart). */
 #define MAG_FIT_NSUM 34u
-/** Direction bins: cube map, 6 faces x 3 x 3, split at +-1/4 (solid angles within +-4 %). */
+/** Direction bins: cube map, 6 faces x 3 x 3, split at +-1/4 (solid angles equal to 2.5 %). */
 #define MAG_FIT_BINS 54u
 
 /** Outcome of a solve. Refusals are negative; a refused fit produces no result. */
@@ -43,13 +43,14 @@ typedef enum {
 } mag_fit_status_t;
 
 /**
- * Running sums of the samples (caller-allocated, about 300 bytes). Treat as opaque. All sums are
- * of d = m - ref, exact in int64 (bounds above).
+ * Running sums of the samples (caller-allocated; 302 bytes on the AVR). Treat as opaque. All sums
+ * are of d = m - ref, exact in int64 (bounds above). The first sample sets ref: if it is a glitch
+ * far from the others, they are refused; start again with mag_fit_init().
  */
 typedef struct {
     int64_t s[MAG_FIT_NSUM]; /**< sums of d^(a,b,c), order of mag_fit.c's monomial table */
     uint32_t n;              /**< accepted samples */
-    int16_t ref[3];          /**< origin of the sums: first sample, moved to the centre by a solve */
+    int16_t ref[3];          /**< origin of the sums: first sample, moved to the centre by solves */
     int16_t min[3];          /**< per-axis extremes of the accepted samples (absolute counts) */
     int16_t max[3];
     uint8_t bins[(MAG_FIT_BINS + 7u) / 8u]; /**< direction bins visited (bitmap) */
@@ -63,7 +64,8 @@ typedef struct {
     uint8_t min_spread_pct; /**< refuse below this direction spread (see mag_fit_result_t) */
     bool field_gate;        /**< check min_field <= field * field_scale <= max_field */
     float max_residual_pct; /**< refuse above this residual (see mag_fit_result_t) */
-    float field_scale;      /**< output units per count, geometric mean over the axes */
+    float field_scale;      /**< output units per count, geometric mean over the axes: with
+                                 y = T m, cbrt(|det T|) (0.15 uT x the ASA factors on the board) */
     float min_field;        /**< output units */
     float max_field;        /**< output units */
 } mag_fit_config_t;
@@ -72,7 +74,8 @@ typedef struct {
 typedef struct {
     float centre[3];      /**< hard iron, input units */
     float w[3][3];        /**< soft iron, symmetric, det 1 (a pure shape) */
-    float field;          /**< geometric-mean radius of the ellipsoid = field strength, input units */
+    float field;          /**< geometric-mean radius of the ellipsoid (field strength), input
+                               units */
     float residual_pct;   /**< 100 * RMS over the samples of (rho^2 - 1) / 2, rho = |w (m - c)| /
                                field: to first order the RMS relative radial error */
     uint8_t coverage_pct; /**< share of the direction bins visited */
@@ -81,7 +84,7 @@ typedef struct {
     uint32_t n;           /**< samples used */
 } mag_fit_result_t;
 
-/** Work area of a solve (caller-allocated, about 280 bytes; needed only while solving). */
+/** Work area of a solve (caller-allocated; 342 bytes on the AVR; needed only while solving). */
 typedef struct {
     mag_fit_t *fit;
     mag_fit_config_t cfg;
@@ -116,8 +119,9 @@ void mag_fit_config_default(mag_fit_config_t *cfg);
 void mag_fit_init(mag_fit_t *fit);
 
 /**
- * @brief Add one raw sample (counts, sensor frame). Per-sample cost: 34 int64 additions, 6
- * 16x16->32, 25 32x32->64 multiplies (no general 64x64 multiply).
+ * @brief Add one raw sample (counts, sensor frame). Cost: 34 int64 additions, 6 16x16->32 and
+ * 25 32x32->64 multiplies (no general 64x64 multiply), and the direction bin: about 10,300 AVR
+ * cycles (0.65 ms; simavr, avr-gcc 5.4 -Os), so feed it at the magnetometer rate or below.
  * @return false if the sample was ignored: |m - ref| > MAG_FIT_D_MAX on an axis, n at
  * MAG_FIT_N_MAX, or a solve running.
  */
@@ -135,7 +139,8 @@ uint8_t mag_fit_coverage_pct(const mag_fit_t *fit);
 
 /**
  * @brief Per-axis min/max reference calibration (what common Arduino libraries do):
- * calibrated = (m - offset) * scale, offset = (max + min) / 2, scale = mean half-range / half-range.
+ * calibrated = (m - offset) * scale, offset = (max + min) / 2,
+ * scale = mean half-range / half-range. Counts, like the fit.
  * @return false (outputs zero) if an axis has no range.
  */
 bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
@@ -143,12 +148,14 @@ bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
 /**
  * @brief Start a solve. Samples are refused until it ends. The sums are re-referenced in place to
  * the min/max midpoint, exactly, so the accumulator stays valid for more samples and another
- * solve after a refusal. The solver keeps a pointer to @p fit and a copy of @p cfg.
+ * solve after a refusal. The solver keeps a pointer to @p fit and a copy of @p cfg. There is no
+ * abort: to abandon a solve, stop stepping and mag_fit_init() the accumulator.
  */
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg);
 
 /**
- * @brief Run one bounded step of the solve (under about 16,000 AVR cycles).
+ * @brief Run one bounded step of the solve: at most 13,600 AVR cycles (0.85 ms) measured in
+ * simavr; a whole solve is about 66 steps and 390,000 cycles (25 ms).
  * @return MAG_FIT_BUSY while more steps are needed, then the final status (repeated if called
  * again).
  */
@@ -173,7 +180,7 @@ mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
  * sensor-to-body signed permutation): centre_y = T centre, A_y = T^-T A_x T^-1 with
  * A = (W / field)^2, then W_y = field_y A_y^(1/2), symmetric again, field_y = field |det T|^(1/3).
  * |W_y (T m - centre_y)| / field_y equals |W (m - centre)| / field for every m. Runs a full 3x3
- * Jacobi decomposition (not split into steps).
+ * Jacobi decomposition, not split into steps: about 88,000 AVR cycles (5.5 ms).
  * @return false (out untouched) if T is singular or the input is not a valid fit.
  */
 bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out);

@@ -30,6 +30,9 @@
 
 #include "pgm.h"
 
+/* The accumulator's SRAM budget (C99 has no static assert: a negative array size fails). */
+typedef char mag_fit_size_check[(sizeof(mag_fit_t) <= 340u) ? 1 : -1];
+
 /* Solve phases. */
 enum {
     PH_SHIFT = 0,  /* idx: axis 0..2 */
@@ -51,9 +54,10 @@ enum {
     PH_DONE
 };
 
-/* Relative Cholesky pivot (pivot / original diagonal) below which the fit is ill-conditioned.
- * In float (2^-24) a ratio of 1e-5 still leaves about 3 good digits in the solution. */
-#define CHOL_MIN_PIVOT 1e-5f
+/* Relative Cholesky pivot (pivot / original diagonal) below which the fit is ill-conditioned:
+ * float rounding (2^-24) is amplified by at most about its inverse, 1e3. Measured: the real
+ * recordings of the tests have >= 0.24, a flat turn in a tilted plane 3e-6. */
+#define CHOL_MIN_PIVOT 1e-3f
 /* Jacobi: off-diagonal element treated as zero below this fraction of its diagonal pair. */
 #define JACOBI_EPS 1e-7f
 #define JACOBI_MAX_SWEEPS 8u
@@ -158,7 +162,8 @@ static void mark_bin(mag_fit_t *fit, const int16_t m[3])
         return;
     }
     /* Face = dominant axis and sign; within it 3 x 3 cells split at +-vmax / 4: the tangent-plane
-     * cut that makes the nine solid angles equal to +-4 %. */
+     * cut that makes the nine solid angles equal to 2.5 % (centre +1.2, edge -2.5, corner
+     * +2.2 %). */
     uint8_t cell = 0u;
     for (uint8_t j = 1u; j <= 2u; j++) {
         const uint8_t o = (uint8_t)((ax + j >= 3u) ? ax + j - 3u : ax + j);
@@ -463,7 +468,8 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
         return;
     }
     for (uint8_t i = 0u; i < 3u; i++) {
-        /* floor((min + max) / 2) - ref: |d - k| <= 2047 for every sample (see the header). */
+        /* k = floor((min + max) / 2) - ref. Every sample is within 2047 of ref, so max - min <=
+         * 4094 and max - mid, mid - min <= 2047: the shifted sums keep the same bound. */
         const int32_t sum = (int32_t)fit->min[i] + (int32_t)fit->max[i];
         const int32_t mid = (sum >= 0) ? (sum / 2) : -((1 - sum) / 2);
         sv->k[i] = (int16_t)(mid - (int32_t)fit->ref[i]);
