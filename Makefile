@@ -32,7 +32,7 @@ AVR_CFLAGS  := -mmcu=atmega328p -DF_CPU=16000000UL -DFW_VERSION=\"$(FW_VERSION)\
                -mcall-prologues -ffunction-sections -fdata-sections -fshort-enums $(WARN) \
                -Iinclude -Ifirmware \
                -isystem /usr/include/simavr
-AVR_LDFLAGS := -mmcu=atmega328p -Os -flto -mcall-prologues -Wl,--gc-sections \
+AVR_LDFLAGS := -mmcu=atmega328p -Os -flto -mcall-prologues -mrelax -Wl,--gc-sections \
                -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000 -lm
 AVR_OBJ     := $(patsubst %.c,$(AVR_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
 ELF         := $(AVR_DIR)/marg.elf

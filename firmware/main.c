@@ -117,7 +117,7 @@ static void reader_step(uint32_t now)
             mpu9250_raw_t raw;
             mpu9250_decode(&imu, reader.buf, &raw);
             if (raw.fresh) {
-                app_on_sample(&app, &raw);
+                app_on_sample(&app, &raw, now);
             }
         }
         return;
@@ -149,14 +149,14 @@ int main(void)
     wdt_start();
     term_init(uart_sink);
 
-    term_puts_P(PSTR("# marg-firmware " FW_VERSION ": MPU9250 + SSD1306 on an Arduino Uno"));
+    term_puts_P(PSTR("# marg-firmware " FW_VERSION));
     term_eol();
 
     status_t st = mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT);
     if (st != STATUS_OK) {
         imu.imu = IMU_NONE;
         if ((st == STATUS_TIMEOUT || st == STATUS_BUS) && twi_recover() != STATUS_OK) {
-            term_puts_P(PSTR("# I2C bus stuck: SDA stays low after recovery"));
+            term_puts_P(PSTR("# I2C stuck: SDA low"));
             term_eol();
         }
     }
@@ -165,10 +165,10 @@ int main(void)
     app_init(&app, &imu, &eeprom);
     app_report_boot(&app, reset_name_P(wdt_reset_cause()));
     if (imu.imu == IMU_NONE) {
-        term_puts_P(PSTR("# no IMU answered at 0x68: check SDA (A4), SCL (A5), power and GND"));
+        term_puts_P(PSTR("# no IMU at 0x68: check SDA A4, SCL A5, power"));
         term_eol();
     } else if (!imu.has_mag) {
-        term_puts_P(PSTR("# no AK8963 magnetometer: running without heading"));
+        term_puts_P(PSTR("# no magnetometer: no heading"));
         term_eol();
     }
     display_show_boot(&display, &imu, app.cal);
@@ -181,7 +181,7 @@ int main(void)
         }
         reader.polling = (extint_count() == 0u);
         if (reader.polling) {
-            term_puts_P(PSTR("# no data-ready pulses on D2: polling the IMU instead"));
+            term_puts_P(PSTR("# no data-ready on D2: polling"));
             term_eol();
         }
     }

@@ -9,7 +9,7 @@
 #include <stdint.h>
 
 #define UART_RX_SIZE 64u   /**< power of two */
-#define UART_TX_SIZE 128u  /**< power of two */
+#define UART_TX_SIZE 64u   /**< power of two */
 
 void uart_init(void);
 

@@ -9,9 +9,11 @@
 
 #include <stdbool.h>
 #include <stdint.h>
+#include "cal_proc.h"
 #include "cal_store.h"
 #include "calib.h"
 #include "line_reader.h"
+#include "motioncal.h"
 #include "mpu9250.h"
 
 typedef enum {
@@ -43,12 +45,25 @@ typedef struct {
     uint8_t rate_hz;
     uint32_t next_record_ms;
     bool have_sample;          /**< accelerometer and gyro have given a sample */
+    uint32_t last_ms;          /**< time of the last sample */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
     mpu9250_raw_t raw;         /**< last sample, chip frames */
     float accel_mps2[3];       /**< last sample, body frame, calibrated */
     float gyro_dps[3];
     float mag_ut[3];
     float mag_uncal_ut[3];     /**< last valid field, body frame, ASA applied, uncalibrated */
+    /** Sums of the calibrated accel, gyro and field since the last record, turned into their
+     *  means when a record is made: a record stands for its whole period (a boxcar filter), so
+     *  its noise falls with the square root of the samples in it. */
+    float rec[9];
+    uint16_t rec_n;            /**< accel and gyro samples in rec[0..5] */
+    uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
+    float gyr_euler_deg[3];    /**< gyro-only roll, pitch, yaw by integration (eqs. 11-12) */
+    float gyr_rate_sum[3];     /**< body rates summed over GYR_INT_SAMPLES samples */
+    uint8_t gyr_n;             /**< samples in gyr_rate_sum */
+    bool gyr_started;          /**< integration initialised from the accelerometer and mag */
+    calp_t calp;               /**< the running calibration procedure, if any */
+    motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
 } app_t;
 
 /**
@@ -66,8 +81,14 @@ void app_feed_byte(app_t *app, uint8_t byte);
 /** @brief Run one complete command line (for tests and for app_feed_byte). */
 void app_run_line(app_t *app, char *line);
 
-/** @brief A new sample from the driver. */
-void app_on_sample(app_t *app, const mpu9250_raw_t *raw);
+/**
+ * @brief A new sample from the driver (one every 1 / ODR; the gyro integration counts on it).
+ * @param now_ms the time, for the calibration procedures
+ */
+void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
+
+/** @brief The ODR the sample stream runs at (for the gyro integration's time step). */
+#define APP_SAMPLE_HZ 1000u
 
 /** @brief Emit the active stream's record when it is due. */
 void app_tick(app_t *app, uint32_t now_ms);

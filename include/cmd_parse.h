@@ -20,7 +20,7 @@ uint8_t cmd_split(char *line, char *words[CMD_MAX_WORDS]);
 bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out);
 
 /**
- * @brief Whole-word decimal number ("-12", "3.25", "+.5", "1e-3"); no inf, nan, hex or junk.
+ * @brief Whole-word decimal number ("-12", "3.25", "+.5"); no exponent, inf, nan, hex or junk.
  * @return false if it is not such a number or lies outside [lo, hi].
  */
 bool cmd_parse_float(const char *s, float lo, float hi, float *out);

@@ -14,10 +14,6 @@
 typedef struct {
     const i2c_bus_t *bus;
     bool present;            /**< the SSD1306 acknowledged its set-up */
-    struct {
-        uint8_t ctrl;        /**< SSD1306_CTRL_DATA, sent right before the page's bytes */
-        gfx_page_t pg;
-    } out;
 } display_t;
 
 /** @brief Set up the SSD1306; without an answer the display is marked absent. */

@@ -48,13 +48,15 @@ typedef enum {
  * far from the others, they are refused; start again with mag_fit_init().
  */
 typedef struct {
-    int64_t s[MAG_FIT_NSUM]; /**< sums of d^(a,b,c), order of mag_fit.c's monomial table */
     uint32_t n;              /**< accepted samples */
     int16_t ref[3];          /**< origin of the sums: first sample, moved to the centre by solves */
     int16_t min[3];          /**< per-axis extremes of the accepted samples (absolute counts) */
     int16_t max[3];
     uint8_t bins[(MAG_FIT_BINS + 7u) / 8u]; /**< direction bins visited (bitmap) */
     uint8_t solving;         /**< a solve is running: samples are refused */
+    int64_t s[MAG_FIT_NSUM]; /**< sums of d^(a,b,c), order of mag_fit.c's monomial table (last:
+                                  the small fields above stay within the AVR's 6-bit load
+                                  displacement) */
 } mag_fit_t;
 
 /** Acceptance gates of a solve. mag_fit_config_default() gives the defaults. */
@@ -84,28 +86,38 @@ typedef struct {
     uint32_t n;           /**< samples used */
 } mag_fit_result_t;
 
-/** Work area of a solve (caller-allocated; 342 bytes on the AVR; needed only while solving). */
+/** Work area of a solve (caller-allocated; 334 bytes on the AVR; needed only while solving).
+ * Treat as opaque. */
 typedef struct {
     mag_fit_t *fit;
     mag_fit_config_t cfg;
     mag_fit_status_t status;
     uint8_t phase;
     uint8_t idx;
-    uint8_t line;
-    uint8_t sweep;
-    int16_t k[3];      /**< shift of the sums, counts */
     float inv[5];      /**< 1 / (n s^deg), deg 0..4: sums to normalised moments */
     float s;           /**< scale of the normalised coordinates, counts */
-    float e2;          /**< mean squared algebraic residual, accumulated */
-    float p[9];        /**< solution a b c d e f g h i (normalised coordinates) */
     union {
-        float l[45];   /**< packed lower triangle of the normal matrix, then its Cholesky factor */
         struct {
-            float a[3][3]; /**< matrix being diagonalised */
-            float v[3][3]; /**< eigenvectors (columns) */
-            float g[3][3]; /**< product scratch */
-            float sq[3];   /**< sqrt of the normalised eigenvalues times R' */
+            int16_t k[3];  /**< shift of the sums, counts */
+            uint8_t ax;    /**< axis being shifted */
+            uint8_t j;     /**< Pascal pass 1..4 */
+            uint8_t m;     /**< slot */
+        } sh;
+        float l[55];   /**< packed lower triangle of the Cholesky factor of the 10 x 10 moment
+                            matrix of (x^2 .. z, 1); l[45..53] end as the solution
+                            a b c d e f g h i (normalised coordinates), l[54] as the mean
+                            squared algebraic residual */
+        struct {
+            float a[3][3]; /**< A (over l[0..44]: the solution and the residual stay) */
+            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w), then scratch */
+            float g[3][3]; /**< adjugate, then the covariance product */
+            float h[3][3]; /**< adjugate, covariance */
+            float mu[3];   /**< mean of the normalised coordinates */
             float gamma;   /**< 1 + c'^T A c' */
+            float d;       /**< det A */
+            float dy;      /**< det Y */
+            float dz;      /**< det Z */
+            float lam;     /**< smallest eigenvalue, Newton iterate */
         } e;
     } u;
     mag_fit_result_t res;
@@ -119,9 +131,10 @@ void mag_fit_config_default(mag_fit_config_t *cfg);
 void mag_fit_init(mag_fit_t *fit);
 
 /**
- * @brief Add one raw sample (counts, sensor frame). Cost: 34 int64 additions, 6 16x16->32 and
- * 25 32x32->64 multiplies (no general 64x64 multiply), and the direction bin: about 10,300 AVR
- * cycles (0.65 ms; simavr, avr-gcc 5.4 -Os), so feed it at the magnetometer rate or below.
+ * @brief Add one raw sample (counts, sensor frame). Cost: 6 16x16->32 multiplies, one
+ * table-driven loop of 34 32x32->64 multiply-accumulates (no general 64x64 multiply) and the
+ * direction bin: about 14,000 AVR cycles (0.88 ms; simavr, avr-gcc 5.4 -Os), so feed it at the
+ * magnetometer rate or below.
  * @return false if the sample was ignored: |m - ref| > MAG_FIT_D_MAX on an axis, n at
  * MAG_FIT_N_MAX, or a solve running.
  */
@@ -154,8 +167,8 @@ bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg);
 
 /**
- * @brief Run one bounded step of the solve: at most 13,600 AVR cycles (0.85 ms) measured in
- * simavr; a whole solve is about 66 steps and 390,000 cycles (25 ms).
+ * @brief Run one bounded step of the solve: at most 13,000 AVR cycles (0.81 ms) measured in
+ * simavr; a whole solve is about 63 steps and 500,000 cycles (31 ms).
  * @return MAG_FIT_BUSY while more steps are needed, then the final status (repeated if called
  * again).
  */
@@ -171,21 +184,28 @@ const mag_fit_result_t *mag_fit_solve_result(const mag_fit_solver_t *sv);
  */
 const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv);
 
-/** @brief Convenience for the host and tests: begin, step until done, copy the result. */
-mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
-                               mag_fit_result_t *out);
-
 /**
  * @brief Re-express a fit in the frame y = T x (e.g. T = diagonal units per count times the
  * sensor-to-body signed permutation): centre_y = T centre, A_y = T^-T A_x T^-1 with
  * A = (W / field)^2, then W_y = field_y A_y^(1/2), symmetric again, field_y = field |det T|^(1/3).
- * |W_y (T m - centre_y)| / field_y equals |W (m - centre)| / field for every m. Runs a full 3x3
- * Jacobi decomposition, not split into steps: about 88,000 AVR cycles (5.5 ms).
- * @return false (out untouched) if T is singular or the input is not a valid fit.
+ * |W_y (T m - centre_y)| / field_y equals |W (m - centre)| / field for every m. The square root
+ * is the polar factor of W T^-1 (6 Newton polar steps), not split into steps: about 101,000 AVR
+ * cycles (6.3 ms). @p out must not overlap @p in.
+ * @return false (out untouched) if T is singular or not finite, or the input is not a valid fit
+ * (field not positive, det W not positive).
  */
 bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out);
 
+#ifndef __AVR__
+/* Host and tests only (the AVR build leaves them out: mag_fit_solve() needs a whole
+ * mag_fit_solver_t on the stack). */
+
+/** @brief Begin, step until done, copy the result. */
+mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
+                               mag_fit_result_t *out);
+
 /** @brief Apply a fit: out = w (m - centre). */
 void mag_fit_apply(const mag_fit_result_t *r, const float m[3], float out[3]);
+#endif
 
 #endif /* MAG_FIT_H */

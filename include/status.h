@@ -22,8 +22,13 @@ typedef int8_t status_t;
 
 #if defined(__GNUC__)
 #define WARN_UNUSED __attribute__((warn_unused_result))
+/* Keeps a function with big locals (records, calibrations, page buffers) out of its callers:
+ * with -flto everything else would be inlined into main, whose frame would then hold all of
+ * those locals at once (a 2 KB part has no room for that). */
+#define NOINLINE __attribute__((noinline))
 #else
 #define WARN_UNUSED
+#define NOINLINE
 #endif
 
 #endif /* STATUS_H */

@@ -5,6 +5,10 @@
  * at any earlier instant finds the state that was in force then. Motion inside a segment is a
  * constant body rate (possibly zero) that ends at t_end; a rotation towards a target snaps to
  * the exact target quaternion at t_end so rounding never accumulates.
+ *
+ * A tumble is the one motion whose rate varies: its segment points to a track (below) that
+ * gives rate and orientation as functions of a path parameter, integrated from the knot before
+ * the query with the same substeps as the knots, so both are continuous and reproducible.
  */
 #include "physics.h"
 
@@ -15,6 +19,35 @@
 #define DEG2RAD (M_PI / 180.0)
 #define RAD2DEG (180.0 / M_PI)
 #define NS_PER_S 1e9
+
+/* tumble tracks: the path parameter kept every 10 ms, integrated in 2.5 ms RK4 substeps */
+#define TRACK_KNOT_NS 10000000u
+#define TRACK_SUB_NS 2500000u
+
+/*
+ * A tumble follows the path E(tau) = aerospace Euler angles (roll, pitch, yaw) =
+ * (c tau + ph_c, b tau + ph_b, a tau + ph_a) with incommensurate a, b, c: its body rate
+ * w_E(tau) = (c - a sin(pitch), b cos(roll) + a sin(roll) cos(pitch),
+ *             -b sin(roll) + a cos(roll) cos(pitch))
+ * is a vector of products of sinusoids. The board moves along that path at a constant rate:
+ * q(t) = q_off E(tau(t)) with d tau / dt = rate / |w_E(tau)|, so the body rate is
+ * rate * w_E / |w_E| (constant magnitude, smoothly wandering direction; q_off = q0 E(0)^-1 puts
+ * the start at the present orientation and does not change the body rate). Orientation is exact
+ * for the integrated tau, so orientation and rate agree to the RK4 error of one scalar (~1e-12).
+ * |w_E|^2 = a^2 + b^2 + c^2 - 2 a c sin(pitch) varies by less than 1.2x either way: tau moves
+ * smoothly.
+ */
+typedef struct track {
+    uint64_t t0;
+    uint64_t t_end;
+    double rate_rad;       /* |w|, rad/s */
+    double a, b, c;        /* yaw, pitch, roll rates along the path, per unit of tau */
+    double ph[3];          /* roll, pitch, yaw at tau = 0 (rad) */
+    quat_t q_off;          /* q0 E(0)^-1 */
+    size_t nknots;
+    double *knot;          /* tau(t0 + k TRACK_KNOT_NS) */
+    struct track *next;
+} track_t;
 
 typedef struct {
     uint64_t t0;
@@ -32,12 +65,14 @@ typedef struct {
     phys_frame_t lin_frame;
     double field_ned_ut[3];
     double temp_c;
+    const track_t *track;  /* tumble: rate and orientation from the track while moving */
 } seg_t;
 
 struct physics {
     seg_t *seg;
     size_t count;
     size_t cap;
+    track_t *tracks;       /* every tumble still referenced (or the newest) */
 };
 
 /* ------------------------------------------------------------------ quaternion helpers */
@@ -203,6 +238,143 @@ void physics_body_to_chip_mag(const double b[3], double chip[3])
     memcpy(chip, r, sizeof(r));
 }
 
+void physics_chip_imu_to_body(const double chip[3], double b[3])
+{
+    double r[3] = { chip[0], -chip[1], -chip[2] };
+    memcpy(b, r, sizeof(r));
+}
+
+void physics_chip_mag_to_body(const double chip[3], double b[3])
+{
+    double r[3] = { chip[1], -chip[0], chip[2] };
+    memcpy(b, r, sizeof(r));
+}
+
+/* ------------------------------------------------------------------ tumble tracks */
+
+/* w_E(tau), the body rate of the Euler path per unit of tau */
+static void track_path_rate(const track_t *tr, double tau, double w[3])
+{
+    const double roll = tr->c * tau + tr->ph[0];
+    const double pitch = tr->b * tau + tr->ph[1];
+    const double sr = sin(roll), cr = cos(roll), sp = sin(pitch), cp = cos(pitch);
+    w[0] = tr->c - tr->a * sp;
+    w[1] = tr->b * cr + tr->a * sr * cp;
+    w[2] = -tr->b * sr + tr->a * cr * cp;
+}
+
+static double track_dtau(const track_t *tr, double tau)
+{
+    double w[3];
+    track_path_rate(tr, tau, w);
+    return tr->rate_rad / sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+}
+
+/* tau after dt_ns from tau0 (RK4, substeps of TRACK_SUB_NS, the last one shorter) */
+static double track_advance(const track_t *tr, double tau, uint64_t dt_ns)
+{
+    uint64_t done = 0;
+    while (done < dt_ns) {
+        uint64_t step = dt_ns - done < TRACK_SUB_NS ? dt_ns - done : TRACK_SUB_NS;
+        const double h = (double)step / NS_PER_S;
+        const double k1 = track_dtau(tr, tau);
+        const double k2 = track_dtau(tr, tau + 0.5 * h * k1);
+        const double k3 = track_dtau(tr, tau + 0.5 * h * k2);
+        const double k4 = track_dtau(tr, tau + h * k3);
+        tau += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        done += step;
+    }
+    return tau;
+}
+
+static double track_tau(const track_t *tr, uint64_t t_ns)
+{
+    if (t_ns <= tr->t0) {
+        return tr->knot[0];
+    }
+    if (t_ns > tr->t_end) {
+        t_ns = tr->t_end;
+    }
+    uint64_t rel = t_ns - tr->t0;
+    size_t k = (size_t)(rel / TRACK_KNOT_NS);
+    if (k >= tr->nknots) {
+        k = tr->nknots - 1;
+    }
+    return track_advance(tr, tr->knot[k], rel - (uint64_t)k * TRACK_KNOT_NS);
+}
+
+static quat_t track_path(const track_t *tr, double tau)
+{
+    return quat_from_euler_deg((tr->c * tau + tr->ph[0]) * RAD2DEG,
+                               (tr->b * tau + tr->ph[1]) * RAD2DEG,
+                               (tr->a * tau + tr->ph[2]) * RAD2DEG);
+}
+
+static quat_t track_orientation(const track_t *tr, uint64_t t_ns)
+{
+    return quat_normalize(quat_mul(tr->q_off, track_path(tr, track_tau(tr, t_ns))));
+}
+
+static void track_rate(const track_t *tr, uint64_t t_ns, double w[3])
+{
+    track_path_rate(tr, track_tau(tr, t_ns), w);
+    const double k = tr->rate_rad / sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    for (int i = 0; i < 3; i++) {
+        w[i] *= k;
+    }
+}
+
+/* splitmix64: the tumble's path parameters from its seed */
+static double track_uniform(uint64_t *state, double lo, double hi)
+{
+    uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return lo + (hi - lo) * ((double)(z >> 11) / 9007199254740992.0);
+}
+
+static track_t *track_new(uint64_t t0, uint64_t t_end, quat_t q0, double rate_dps, uint32_t seed)
+{
+    track_t *tr = calloc(1, sizeof(*tr));
+    if (tr == NULL) {
+        return NULL;
+    }
+    tr->t0 = t0;
+    tr->t_end = t_end;
+    tr->rate_rad = rate_dps * DEG2RAD;
+    /* rates near (1, 2.31, 0.55): among the best found for covering every direction of a
+     * fixed vector seen in the body (sim/SCENARIOS.md); each seed varies them by +-10 % and
+     * draws the signs and the start phases */
+    uint64_t st = 0x6D617267ull ^ ((uint64_t)seed << 32);  /* "marg" */
+    tr->a = 1.0;
+    tr->b = track_uniform(&st, 2.08, 2.54) * (track_uniform(&st, 0.0, 1.0) < 0.5 ? -1.0 : 1.0);
+    tr->c = track_uniform(&st, 0.49, 0.60) * (track_uniform(&st, 0.0, 1.0) < 0.5 ? -1.0 : 1.0);
+    for (int i = 0; i < 3; i++) {
+        tr->ph[i] = track_uniform(&st, -M_PI, M_PI);
+    }
+    tr->q_off = quat_mul(q0, quat_conj(track_path(tr, 0.0)));
+    tr->nknots = (size_t)((t_end - t0) / TRACK_KNOT_NS) + 1;
+    tr->knot = malloc(tr->nknots * sizeof(*tr->knot));
+    if (tr->knot == NULL) {
+        free(tr);
+        return NULL;
+    }
+    tr->knot[0] = 0.0;
+    for (size_t k = 1; k < tr->nknots; k++) {
+        tr->knot[k] = track_advance(tr, tr->knot[k - 1], TRACK_KNOT_NS);
+    }
+    return tr;
+}
+
+static void track_free(track_t *tr)
+{
+    if (tr != NULL) {
+        free(tr->knot);
+        free(tr);
+    }
+}
+
 /* ------------------------------------------------------------------ segments */
 
 static const seg_t *seg_find(const physics_t *p, uint64_t t_ns)
@@ -223,6 +395,9 @@ static quat_t seg_orientation(const seg_t *s, uint64_t t_ns)
     }
     if (t_ns >= s->t_end && s->snap) {
         return s->q_target;
+    }
+    if (s->track != NULL) {
+        return track_orientation(s->track, t_ns);
     }
     uint64_t t = t_ns < s->t_end ? t_ns : s->t_end;
     double dt = (double)(t - s->t0) / NS_PER_S;
@@ -248,6 +423,7 @@ static seg_t *seg_begin(physics_t *p, uint64_t t_ns)
     if (!seg_moving(cur, t_ns)) {
         next.t_end = t_ns;
         next.snap = false;
+        next.track = NULL;
         memset(next.w_rad, 0, sizeof(next.w_rad));
     }
     if (t_ns == cur->t0) {
@@ -273,6 +449,7 @@ static void seg_stop_motion(seg_t *s)
 {
     s->t_end = s->t0;
     s->snap = false;
+    s->track = NULL;
     memset(s->w_rad, 0, sizeof(s->w_rad));
 }
 
@@ -312,6 +489,11 @@ physics_t *physics_new(void)
 void physics_free(physics_t *p)
 {
     if (p != NULL) {
+        while (p->tracks != NULL) {
+            track_t *next = p->tracks->next;
+            track_free(p->tracks);
+            p->tracks = next;
+        }
         free(p->seg);
         free(p);
     }
@@ -365,6 +547,27 @@ void physics_spin(physics_t *p, uint64_t t_ns, double dur_s, const double w_dps[
     s->t_end = s->t0 + (uint64_t)llround(dur_s * NS_PER_S);
 }
 
+int physics_tumble(physics_t *p, uint64_t t_ns, double dur_s, double rate_dps, uint32_t seed)
+{
+    seg_t *s = seg_begin(p, t_ns);
+    seg_stop_motion(s);
+    if (dur_s <= 0.0 || rate_dps <= 0.0) {
+        return 0;
+    }
+    uint64_t t_end = s->t0 + (uint64_t)llround(dur_s * NS_PER_S);
+    track_t *tr = track_new(s->t0, t_end, s->q0, rate_dps, seed);
+    if (tr == NULL) {
+        return -1;  /* stays still */
+    }
+    tr->next = p->tracks;
+    p->tracks = tr;
+    s->track = tr;
+    s->t_end = t_end;
+    s->snap = true;
+    s->q_target = track_orientation(tr, t_end);
+    return 0;
+}
+
 void physics_vibrate(physics_t *p, uint64_t t_ns, double hz, double amp_g, int axis,
                      phys_frame_t frame)
 {
@@ -405,6 +608,21 @@ void physics_trim(physics_t *p, uint64_t t_ns)
         memmove(p->seg, p->seg + drop, (p->count - drop) * sizeof(*p->seg));
         p->count -= drop;
     }
+    /* free the tracks no remaining segment refers to */
+    track_t **link = &p->tracks;
+    while (*link != NULL) {
+        track_t *tr = *link;
+        bool used = false;
+        for (size_t i = 0; i < p->count && !used; i++) {
+            used = p->seg[i].track == tr;
+        }
+        if (used) {
+            link = &tr->next;
+        } else {
+            *link = tr->next;
+            track_free(tr);
+        }
+    }
 }
 
 void physics_truth(const physics_t *p, uint64_t t_ns, phys_truth_t *out)
@@ -414,8 +632,12 @@ void physics_truth(const physics_t *p, uint64_t t_ns, phys_truth_t *out)
     out->q = q;
 
     bool moving = seg_moving(s, t_ns);
+    double w[3] = { s->w_rad[0], s->w_rad[1], s->w_rad[2] };
+    if (moving && s->track != NULL) {
+        track_rate(s->track, t_ns, w);
+    }
     for (int i = 0; i < 3; i++) {
-        out->gyro_dps[i] = moving ? s->w_rad[i] * RAD2DEG : 0.0;
+        out->gyro_dps[i] = moving ? w[i] * RAD2DEG : 0.0;
     }
 
     /* linear acceleration of the board, NED */

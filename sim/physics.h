@@ -9,6 +9,8 @@
  *
  * Within a segment the body rate is constant, so orientation and rate are exact:
  * q(t) = q0 * exp(w_b * (t - t0) / 2) for t0 <= t < t_end, q_end afterwards with rate 0.
+ * The exception is a tumble: its rate has a constant magnitude and a smoothly varying
+ * direction; orientation and rate are exact functions of one integrated path parameter.
  */
 #ifndef PHYSICS_H
 #define PHYSICS_H
@@ -70,6 +72,16 @@ void physics_rotate_to(physics_t *p, uint64_t t_ns, double dur_s, double roll_de
 void physics_spin(physics_t *p, uint64_t t_ns, double dur_s, const double w_dps[3]);
 
 /**
+ * @brief Tumble for @p dur_s seconds from @p t_ns, then still: a smooth, deterministic
+ * pseudo-random rotation. The body rate has the constant magnitude @p rate_dps; its direction
+ * wanders smoothly: it is the body rate of Euler angles that change at incommensurate rates
+ * (drawn from @p seed with the start phases), normalised. The path does not depend on the rate,
+ * only how fast it is followed. See sim/SCENARIOS.md for how fast it covers all directions.
+ * @return 0, or -1 out of memory (the board then stays still)
+ */
+int physics_tumble(physics_t *p, uint64_t t_ns, double dur_s, double rate_dps, uint32_t seed);
+
+/**
  * @brief Sinusoidal vibration (linear acceleration) of amplitude @p amp_g at @p hz along
  * @p axis (0..2) of @p frame; hz <= 0 or amp_g == 0 switches it off.
  */
@@ -111,5 +123,11 @@ void physics_body_to_chip_imu(const double b[3], double chip[3]);
  * HARDWARE.md 3.4: x_mag = y_accel = -by, y_mag = x_accel = bx, z_mag = -z_accel = bz.
  */
 void physics_body_to_chip_mag(const double b[3], double chip[3]);
+
+/** @brief Inverse of physics_body_to_chip_imu(): body = (cx, -cy, -cz). */
+void physics_chip_imu_to_body(const double chip[3], double b[3]);
+
+/** @brief Inverse of physics_body_to_chip_mag(): body = (y_ak, -x_ak, z_ak) (PROTOCOL.md). */
+void physics_chip_mag_to_body(const double chip[3], double b[3]);
 
 #endif /* PHYSICS_H */

@@ -347,6 +347,199 @@ static int parse_check_cal(step_t *st, cursor_t *c, int line, char *err, size_t 
     return 0;
 }
 
+/* the accumulator called @p name: an existing one, or a new one if @p create */
+static int acc_index(scenario_t *s, const char *name, bool create)
+{
+    for (int i = 0; i < s->nacc; i++) {
+        if (strcmp(s->acc_name[i], name) == 0) {
+            return i;
+        }
+    }
+    if (!create || s->nacc == SCN_MAX_ACC) {
+        return -1;
+    }
+    snprintf(s->acc_name[s->nacc], SCN_ACC_NAME, "%s", name);
+    return s->nacc++;
+}
+
+static bool acc_name_ok(const char *name)
+{
+    size_t n = strlen(name);
+    if (n == 0 || n >= SCN_ACC_NAME) {
+        return false;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (!isalnum((unsigned char)name[i]) && name[i] != '_' && name[i] != '-' && name[i] != '.') {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* roll= pitch= heading= -> 0 1 2 */
+static int angle_key(const char *k)
+{
+    return strcmp(k, "roll") == 0 ? 0 : strcmp(k, "pitch") == 0 ? 1
+           : strcmp(k, "heading") == 0 ? 2 : -1;
+}
+
+static int parse_check_angles(scenario_t *s, step_t *st, cursor_t *c, int line, char *err,
+                              size_t el)
+{
+    static const char usage[] =
+        "check_angles <seconds> roll=<tol> pitch=<tol> heading=<tol> [records=<n>] [into=<name>]";
+    char w[80];
+    bool have[3] = { false, false, false };
+    st->n = 10;
+    st->acc = -1;
+    if (!num_word(c, &st->secs) || st->secs <= 0.0) {
+        set_err(err, el, line, "%s", usage);
+        return -1;
+    }
+    while (word(c, w, sizeof(w))) {
+        char *eq = strchr(w, '=');
+        if (eq == NULL) {
+            set_err(err, el, line, "check_angles: expected key=value, got '%s'", w);
+            return -1;
+        }
+        *eq = '\0';
+        const char *v = eq + 1;
+        if (strcmp(w, "records") == 0) {
+            if (!to_long(v, &st->n) || st->n < 1) {
+                set_err(err, el, line, "check_angles: records=<n >= 1>");
+                return -1;
+            }
+            continue;
+        }
+        if (strcmp(w, "into") == 0) {
+            if (!acc_name_ok(v)) {
+                set_err(err, el, line, "check_angles: into=<name> (1..%d letters, digits, _-.)",
+                        SCN_ACC_NAME - 1);
+                return -1;
+            }
+            st->acc = acc_index(s, v, true);
+            if (st->acc < 0) {
+                set_err(err, el, line, "check_angles: more than %d into= names", SCN_MAX_ACC);
+                return -1;
+            }
+            continue;
+        }
+        int i = angle_key(w);
+        if (i < 0 || !to_double(v, &st->tol[i])) {
+            set_err(err, el, line, "check_angles: bad '%s=%s' (%s)", w, v, usage);
+            return -1;
+        }
+        have[i] = true;
+    }
+    if (!have[0] || !have[1] || !have[2]) {
+        set_err(err, el, line, "check_angles needs roll=, pitch= and heading= (-1: not checked)");
+        return -1;
+    }
+    return 0;
+}
+
+static int parse_check_rms(scenario_t *s, step_t *st, cursor_t *c, int line, char *err,
+                           size_t el)
+{
+    char w[80];
+    st->tol[0] = st->tol[1] = st->tol[2] = -1.0;
+    if (!word(c, w, sizeof(w)) || strchr(w, '=') != NULL) {
+        set_err(err, el, line, "check_rms <name> [roll=<max>] [pitch=<max>] [heading=<max>] [report]");
+        return -1;
+    }
+    st->acc = acc_index(s, w, false);
+    if (st->acc < 0) {
+        set_err(err, el, line, "check_rms: no earlier check_angles ... into=%s", w);
+        return -1;
+    }
+    while (word(c, w, sizeof(w))) {
+        if (strcmp(w, "report") == 0) {
+            st->report = true;
+            continue;
+        }
+        char *eq = strchr(w, '=');
+        if (eq == NULL) {
+            set_err(err, el, line, "check_rms: expected key=value or report, got '%s'", w);
+            return -1;
+        }
+        *eq = '\0';
+        int i = angle_key(w);
+        if (i < 0 || !to_double(eq + 1, &st->tol[i])) {
+            set_err(err, el, line, "check_rms: bad '%s=%s' (roll=, pitch=, heading=; -1: not checked)",
+                    w, eq + 1);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static int parse_check_truth(step_t *st, cursor_t *c, int line, char *err, size_t el)
+{
+    static const char usage[] = "check_truth <seconds> [gyro_bias=<dps>] [accel_offset=<m/s^2>] "
+                                "[mag_offset=<uT>]";
+    char w[80];
+    bool any = false;
+    st->tol[0] = st->tol[1] = st->tol[2] = -1.0;
+    if (!num_word(c, &st->secs) || st->secs <= 0.0) {
+        set_err(err, el, line, "%s", usage);
+        return -1;
+    }
+    while (word(c, w, sizeof(w))) {
+        char *eq = strchr(w, '=');
+        double d = 0.0;
+        if (eq == NULL) {
+            set_err(err, el, line, "check_truth: expected key=value, got '%s'", w);
+            return -1;
+        }
+        *eq = '\0';
+        int i = strcmp(w, "gyro_bias") == 0 ? TRUTH_GYRO
+                : strcmp(w, "accel_offset") == 0 ? TRUTH_ACCEL
+                : strcmp(w, "mag_offset") == 0 ? TRUTH_MAG : -1;
+        if (i < 0 || !to_double(eq + 1, &d) || d < 0.0) {
+            set_err(err, el, line, "check_truth: bad '%s=%s' (%s)", w, eq + 1, usage);
+            return -1;
+        }
+        st->tol[i] = d;
+        any = true;
+    }
+    if (!any) {
+        set_err(err, el, line, "check_truth: nothing to check (%s)", usage);
+        return -1;
+    }
+    return 0;
+}
+
+static int parse_tumble(step_t *st, cursor_t *c, int line, char *err, size_t el)
+{
+    static const char usage[] = "tumble <seconds> [rate=<deg/s>] [seed=<n>] [nowait]";
+    char w[64];
+    st->v[0] = SCN_TUMBLE_RATE_DPS;
+    st->n = 1;
+    if (!num_word(c, &st->secs) || st->secs < 0.0) {
+        set_err(err, el, line, "%s", usage);
+        return -1;
+    }
+    while (word(c, w, sizeof(w))) {
+        if (strcmp(w, "nowait") == 0) {
+            st->nowait = true;
+        } else if (strncmp(w, "rate=", 5) == 0) {
+            if (!to_double(w + 5, &st->v[0]) || st->v[0] <= 0.0 || st->v[0] > 2000.0) {
+                set_err(err, el, line, "tumble: rate=<deg/s> (0 < rate <= 2000)");
+                return -1;
+            }
+        } else if (strncmp(w, "seed=", 5) == 0) {
+            if (!to_long(w + 5, &st->n) || st->n < 0 || st->n > 0xFFFFFFFFL) {
+                set_err(err, el, line, "tumble: seed=<0..4294967295>");
+                return -1;
+            }
+        } else {
+            set_err(err, el, line, "tumble: unexpected '%s' (%s)", w, usage);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 static int parse_sendraw(step_t *st, cursor_t *c, int line, char *err, size_t el)
 {
     char w[16];
@@ -559,6 +752,22 @@ static int parse_step(scenario_t *s, step_t *st, const char *text, int line, cha
     if (strcmp(kw, "check_cal") == 0) {
         st->kind = STEP_CHECK_CAL;
         return parse_check_cal(st, &c, line, err, el);
+    }
+    if (strcmp(kw, "check_angles") == 0) {
+        st->kind = STEP_CHECK_ANGLES;
+        return parse_check_angles(s, st, &c, line, err, el);
+    }
+    if (strcmp(kw, "check_rms") == 0) {
+        st->kind = STEP_CHECK_RMS;
+        return parse_check_rms(s, st, &c, line, err, el);
+    }
+    if (strcmp(kw, "check_truth") == 0) {
+        st->kind = STEP_CHECK_TRUTH;
+        return parse_check_truth(st, &c, line, err, el);
+    }
+    if (strcmp(kw, "tumble") == 0) {
+        st->kind = STEP_TUMBLE;
+        return parse_tumble(st, &c, line, err, el);
     }
     if (strcmp(kw, "fault") == 0) {
         st->kind = STEP_FAULT;

@@ -5,8 +5,8 @@
  * the cursor on and leave it AT the matching line (so the next expect may look at the same
  * line again, e.g. first wait for "@boot", then check its exact form); `send`, `sendraw`,
  * `power_cycle`, `reset` and `brownout` move it past every line received so far, so a reply
- * or a boot message is always a new one. `reject` and `check_cal` only look at lines that
- * complete while they run.
+ * or a boot message is always a new one. `reject`, `check_cal` and `check_angles` only look
+ * at lines that complete while they run; `check_truth` looks from the cursor on.
  */
 #include "scenario_steps.h"
 
@@ -32,6 +32,18 @@ static const char *const k_cal_labels[9] = { "ax", "ay", "az", "gx", "gy", "gz",
 static const char *const k_sensor_names[3] = { "acc", "gyro", "mag" };
 static const char *const k_sensor_units[3] = { "m/s^2", "dps", "uT" };
 
+/* angle records: the `sensors` stream's single-sensor angles, else the `angles` stream's */
+static const char *const k_sensors_labels[3] = { "acc_roll", "acc_pitch", "mag_heading" };
+static const char *const k_angles_labels[3] = { "roll", "pitch", "heading" };
+static const char *const k_angle_names[3] = { "roll", "pitch", "heading" };
+
+/* check_truth: the `cal show` replies (body frame) */
+static const char *const k_truth_prefix[3] = { "= cal gyro ", "= cal accel ", "= cal mag " };
+static const char *const k_truth_key[3] = { "bias=", "offset=", "offset=" };
+static const char *const k_truth_names[3] = { "gyro bias", "accel offset", "mag offset" };
+static const char *const k_truth_units[3] = { "dps", "m/s^2", "uT" };
+static const char k_axes[3] = { 'x', 'y', 'z' };
+
 typedef struct {
     scenario_t *s;
     board_t *b;
@@ -50,6 +62,22 @@ typedef struct {
     double cal_worst_meas[3];
     double cal_worst_truth[3];
     uint64_t cal_worst_t[3];
+    /* check_angles */
+    long ang_got;
+    double ang_sum[3];       /* signed errors per angle */
+    double ang_sq[3];
+    double ang_worst[3];     /* |error| */
+    double ang_worst_err[3];
+    double ang_worst_meas[3];
+    double ang_worst_truth[3];
+    uint64_t ang_worst_t[3];
+    const char *ang_worst_label[3];
+    /* check_angles into= accumulators */
+    double acc_sq[SCN_MAX_ACC][3];
+    long acc_n[SCN_MAX_ACC];
+    /* check_truth */
+    bool truth_found[3];
+    double truth_meas[3][3];
     /* loops */
     struct {
         size_t open;
@@ -57,7 +85,7 @@ typedef struct {
     } loop[MAX_LOOP_DEPTH];
     int depth;
     int fail_line;
-    char fail[512];
+    char fail[768];
 } exec_t;
 
 static int exec_fail(exec_t *x, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -145,10 +173,11 @@ static bool cond_reject(void *ctx)
     return false;
 }
 
-/* "ax:1.00,ay:-0.20,..." -> the nine values in label order; false unless all are there */
-static bool parse_cal_record(const char *text, double out[9])
+/* "ax:1.00,ay:-0.20,..." -> the values of @p labels in their order; false unless the line is a
+ * record (label:value pairs separated by commas) holding all of them */
+static bool parse_record(const char *text, const char *const *labels, int n, double *out)
 {
-    bool have[9] = { false };
+    bool have[16] = { false };
     const char *p = text;
     while (*p != '\0') {
         const char *colon = strchr(p, ':');
@@ -161,8 +190,8 @@ static bool parse_cal_record(const char *text, double out[9])
         if (end == colon + 1) {
             return false;
         }
-        for (int i = 0; i < 9; i++) {
-            if (klen == strlen(k_cal_labels[i]) && strncmp(p, k_cal_labels[i], klen) == 0) {
+        for (int i = 0; i < n; i++) {
+            if (klen == strlen(labels[i]) && strncmp(p, labels[i], klen) == 0) {
                 out[i] = v;
                 have[i] = true;
             }
@@ -174,8 +203,117 @@ static bool parse_cal_record(const char *text, double out[9])
             return false;
         }
     }
-    for (int i = 0; i < 9; i++) {
+    for (int i = 0; i < n; i++) {
         if (!have[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+static bool parse_cal_record(const char *text, double out[9])
+{
+    return parse_record(text, k_cal_labels, 9, out);
+}
+
+/* an angle error wrapped into (-180, 180] */
+static double wrap180(double d)
+{
+    d = fmod(d, 360.0);
+    if (d > 180.0) {
+        d -= 360.0;
+    } else if (d <= -180.0) {
+        d += 360.0;
+    }
+    return d;
+}
+
+static void angles_account(exec_t *x, const uart_line_t *l, const double meas[3],
+                           const char *const *labels)
+{
+    phys_truth_t t;
+    double truth[3];
+    physics_truth(x->b->phys, l->t_ns, &t);
+    /* yaw from true north, 0..360: the true heading */
+    quat_to_euler_deg(t.q, &truth[0], &truth[1], &truth[2]);
+    for (int i = 0; i < 3; i++) {
+        double e = isfinite(meas[i]) ? wrap180(meas[i] - truth[i]) : HUGE_VAL;
+        x->ang_sum[i] += e;
+        x->ang_sq[i] += e * e;
+        if (x->st->acc >= 0) {
+            x->acc_sq[x->st->acc][i] += e * e;
+        }
+        if (fabs(e) > x->ang_worst[i] || x->ang_got == 0) {
+            x->ang_worst[i] = fabs(e);
+            x->ang_worst_err[i] = e;
+            x->ang_worst_meas[i] = meas[i];
+            x->ang_worst_truth[i] = truth[i];
+            x->ang_worst_t[i] = l->t_ns;
+            x->ang_worst_label[i] = labels[i];
+        }
+    }
+    if (x->st->acc >= 0) {
+        x->acc_n[x->st->acc]++;
+    }
+    x->ang_got++;
+}
+
+static bool cond_check_angles(void *ctx)
+{
+    exec_t *x = ctx;
+    uint64_t end = uart_bridge_line_end(x->b->uart);
+    for (; x->scan < end && x->ang_got < x->st->n; x->scan++) {
+        const uart_line_t *l = uart_bridge_line(x->b->uart, x->scan);
+        double meas[3];
+        if (l == NULL) {
+            continue;
+        }
+        if (parse_record(l->text, k_sensors_labels, 3, meas)) {
+            angles_account(x, l, meas, k_sensors_labels);
+        } else if (parse_record(l->text, k_angles_labels, 3, meas)) {
+            angles_account(x, l, meas, k_angles_labels);
+        }
+    }
+    return x->ang_got >= x->st->n;
+}
+
+/* "= cal gyro bias=0.120,-0.030,0.004 source=measured" -> the three numbers after the key */
+static bool parse_truth_line(const char *text, int which, double out[3])
+{
+    size_t plen = strlen(k_truth_prefix[which]);
+    if (strncmp(text, k_truth_prefix[which], plen) != 0) {
+        return false;
+    }
+    const char *p = strstr(text + plen, k_truth_key[which]);
+    if (p == NULL || (p != text + plen && p[-1] != ' ')) {
+        return false;
+    }
+    p += strlen(k_truth_key[which]);
+    for (int i = 0; i < 3; i++) {
+        char *end = NULL;
+        out[i] = strtod(p, &end);
+        if (end == p || (i < 2 && *end != ',') || (i == 2 && *end != '\0' && *end != ' ')) {
+            return false;
+        }
+        p = end + 1;
+    }
+    return true;
+}
+
+static bool cond_check_truth(void *ctx)
+{
+    exec_t *x = ctx;
+    uint64_t end = uart_bridge_line_end(x->b->uart);
+    for (; x->scan < end; x->scan++) {
+        const uart_line_t *l = uart_bridge_line(x->b->uart, x->scan);
+        for (int k = 0; k < 3 && l != NULL; k++) {
+            if (!x->truth_found[k] && parse_truth_line(l->text, k, x->truth_meas[k])) {
+                x->truth_found[k] = true;
+            }
+        }
+    }
+    for (int k = 0; k < 3; k++) {
+        if (x->st->tol[k] >= 0.0 && !x->truth_found[k]) {
             return false;
         }
     }
@@ -274,6 +412,161 @@ static int exec_check_cal(exec_t *x, const step_t *st, uint64_t t0)
     return EXEC_OK;
 }
 
+static int exec_check_angles(exec_t *x, const step_t *st, uint64_t t0)
+{
+    x->scan = uart_bridge_line_end(x->b->uart);
+    x->ang_got = 0;
+    memset(x->ang_sum, 0, sizeof(x->ang_sum));
+    memset(x->ang_sq, 0, sizeof(x->ang_sq));
+    memset(x->ang_worst, 0, sizeof(x->ang_worst));
+    int rc = exec_run(x, t0 + (uint64_t)(st->secs * 1e9), cond_check_angles, NULL);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    if (x->ang_got < st->n) {
+        return exec_fail(x, "check_angles: %ld of %ld angle records (angles or sensors stream) "
+                         "within %.3g s", x->ang_got, st->n, st->secs);
+    }
+    const double n = (double)x->ang_got;
+    board_note(x->b, "check_angles: %ld records, error mean/rms/max roll %.3f/%.3f/%.2f, "
+               "pitch %.3f/%.3f/%.2f, heading %.3f/%.3f/%.2f deg", x->ang_got,
+               x->ang_sum[0] / n, sqrt(x->ang_sq[0] / n), x->ang_worst[0],
+               x->ang_sum[1] / n, sqrt(x->ang_sq[1] / n), x->ang_worst[1],
+               x->ang_sum[2] / n, sqrt(x->ang_sq[2] / n), x->ang_worst[2]);
+    char why[440] = "";
+    size_t used = 0;
+    for (int i = 0; i < 3 && used < sizeof(why); i++) {
+        if (st->tol[i] >= 0.0 && !(x->ang_worst[i] <= st->tol[i])) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used,
+                                     "%s%s error %.3f deg > %g (%s=%.2f, truth %.3f at %.6f s)",
+                                     used != 0 ? "; " : "", k_angle_names[i],
+                                     x->ang_worst_err[i], st->tol[i], x->ang_worst_label[i],
+                                     x->ang_worst_meas[i], x->ang_worst_truth[i],
+                                     (double)x->ang_worst_t[i] / 1e9);
+        }
+    }
+    if (used != 0) {
+        return exec_fail(x, "check_angles: worst %s", why);
+    }
+    return EXEC_OK;
+}
+
+static int exec_check_rms(exec_t *x, const step_t *st)
+{
+    const int a = st->acc;
+    const char *name = x->s->acc_name[a];
+    const long n = x->acc_n[a];
+    if (n == 0) {
+        return exec_fail(x, "check_rms %s: no records accumulated yet", name);
+    }
+    double rms[3];
+    for (int i = 0; i < 3; i++) {
+        rms[i] = sqrt(x->acc_sq[a][i] / (double)n);
+    }
+    board_note(x->b, "rms %s: roll %.3f pitch %.3f heading %.3f deg over %ld records", name,
+               rms[0], rms[1], rms[2], n);
+    if (st->report) {
+        return EXEC_OK;
+    }
+    char why[300] = "";
+    size_t used = 0;
+    for (int i = 0; i < 3 && used < sizeof(why); i++) {
+        if (st->tol[i] >= 0.0 && !(rms[i] <= st->tol[i])) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used, "%s%s rms %.3f deg > %g",
+                                     used != 0 ? "; " : "", k_angle_names[i], rms[i],
+                                     st->tol[i]);
+        }
+    }
+    if (used != 0) {
+        return exec_fail(x, "check_rms %s: %s over %ld records", name, why, n);
+    }
+    return EXEC_OK;
+}
+
+/* the model's true errors in the body frame, as the firmware's calibration should find them */
+static void truth_errors(const mpu_model_config_t *c, int which, double out[3])
+{
+    double chip[3];
+    for (int i = 0; i < 3; i++) {
+        chip[i] = which == TRUTH_GYRO ? (double)c->gyro_bias_dps[i]
+                  : which == TRUTH_ACCEL ? (double)c->accel_bias_mps2[i]
+                                         : (double)c->mag_hard_ut[i];
+    }
+    if (which == TRUTH_MAG) {
+        physics_chip_mag_to_body(chip, out);
+    } else {
+        physics_chip_imu_to_body(chip, out);
+    }
+    for (int i = 0; i < 3; i++) {
+        out[i] += 0.0;  /* -0 -> 0 */
+    }
+}
+
+static int exec_check_truth(exec_t *x, const step_t *st, uint64_t t0)
+{
+    board_t *b = x->b;
+    if (b->mpu == NULL) {
+        return exec_fail(x, "check_truth: no IMU fitted on this board");
+    }
+    if (st->tol[TRUTH_MAG] >= 0.0 && !b->mpu_cfg.has_mag) {
+        return exec_fail(x, "check_truth: mag_offset asked, but this IMU has no magnetometer");
+    }
+    x->scan = x->cursor;
+    memset(x->truth_found, 0, sizeof(x->truth_found));
+    int rc = exec_run(x, t0 + (uint64_t)(st->secs * 1e9), cond_check_truth, NULL);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    char why[440] = "";
+    size_t used = 0;
+    for (int k = 0; k < 3; k++) {
+        if (st->tol[k] < 0.0) {
+            continue;
+        }
+        if (!x->truth_found[k]) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used,
+                                     "%sno '%s%s<x>,<y>,<z>' line within %.3g s",
+                                     used != 0 ? "; " : "", k_truth_prefix[k], k_truth_key[k],
+                                     st->secs);
+            continue;
+        }
+        double truth[3];
+        double err[3];
+        truth_errors(&b->mpu_cfg, k, truth);
+        for (int i = 0; i < 3; i++) {
+            err[i] = x->truth_meas[k][i] - truth[i];
+        }
+        board_note(b, "check_truth %s: measured %.4f,%.4f,%.4f truth %.4f,%.4f,%.4f "
+                   "error %.4f,%.4f,%.4f %s (tol %g)", k_truth_names[k], x->truth_meas[k][0],
+                   x->truth_meas[k][1], x->truth_meas[k][2], truth[0], truth[1], truth[2],
+                   err[0], err[1], err[2], k_truth_units[k], st->tol[k]);
+        char axes[8] = "";
+        size_t na = 0;
+        for (int i = 0; i < 3; i++) {
+            if (!(fabs(err[i]) <= st->tol[k])) {
+                axes[na++] = k_axes[i];
+                axes[na] = '\0';
+            }
+        }
+        if (na != 0 && used < sizeof(why)) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used,
+                                     "%s%s error %.4f,%.4f,%.4f %s exceeds %g in %s (measured "
+                                     "%.4f,%.4f,%.4f, truth %.4f,%.4f,%.4f)",
+                                     used != 0 ? "; " : "", k_truth_names[k], err[0], err[1],
+                                     err[2], k_truth_units[k], st->tol[k], axes,
+                                     x->truth_meas[k][0], x->truth_meas[k][1],
+                                     x->truth_meas[k][2], truth[0], truth[1], truth[2]);
+        }
+        if (used >= sizeof(why)) {
+            break;
+        }
+    }
+    if (used != 0) {
+        return exec_fail(x, "check_truth: %s", why);
+    }
+    return EXEC_OK;
+}
+
 static int exec_fault(exec_t *x, const step_t *st)
 {
     board_t *b = x->b;
@@ -368,6 +661,14 @@ static int exec_step(exec_t *x, const step_t *st, size_t *next)
             return EXEC_OK;
         }
         return exec_run(x, t0 + (uint64_t)(st->secs * 1e9), NULL, NULL);
+    case STEP_TUMBLE:
+        if (physics_tumble(b->phys, t0, st->secs, st->v[0], (uint32_t)st->n) != 0) {
+            return exec_fail(x, "tumble: out of memory");
+        }
+        if (st->nowait) {
+            return EXEC_OK;
+        }
+        return exec_run(x, t0 + (uint64_t)(st->secs * 1e9), NULL, NULL);
     case STEP_VIBRATE:
         physics_vibrate(b->phys, t0, st->v[0], st->v[1], st->axis, st->frame);
         return EXEC_OK;
@@ -409,6 +710,12 @@ static int exec_step(exec_t *x, const step_t *st, size_t *next)
     }
     case STEP_CHECK_CAL:
         return exec_check_cal(x, st, t0);
+    case STEP_CHECK_ANGLES:
+        return exec_check_angles(x, st, t0);
+    case STEP_CHECK_RMS:
+        return exec_check_rms(x, st);
+    case STEP_CHECK_TRUTH:
+        return exec_check_truth(x, st, t0);
     case STEP_FAULT:
         return exec_fault(x, st);
     case STEP_POWER_CYCLE:

@@ -29,6 +29,10 @@ typedef enum {
     STEP_EXPECT_LINE,
     STEP_REJECT,
     STEP_CHECK_CAL,
+    STEP_CHECK_ANGLES,
+    STEP_CHECK_RMS,
+    STEP_CHECK_TRUTH,
+    STEP_TUMBLE,
     STEP_FAULT,
     STEP_POWER_CYCLE,
     STEP_RESET,
@@ -51,14 +55,25 @@ typedef enum {
     FAULT_IMU_NACK_AFTER     /* imu nack_after <n> (the model's own) */
 } fault_kind_t;
 
+#define SCN_TUMBLE_RATE_DPS 90.0  /* tumble's default rate */
+#define SCN_MAX_ACC 8        /* named accumulators of check_angles into=<name> */
+#define SCN_ACC_NAME 32
+
+/* check_truth: which calibration value (index into step_t tol) */
+enum { TRUTH_GYRO = 0, TRUTH_ACCEL, TRUTH_MAG };
+
 typedef struct {
     step_kind_t kind;
     int line;
     double secs;             /* duration or time-out */
     double v[3];             /* angles, rates, field, acceleration */
-    double tol[3];           /* check_cal: acc, gyro, mag: every error */
+    double tol[3];           /* check_cal: acc, gyro, mag: every error; check_angles,
+                                check_rms: roll, pitch, heading (< 0 = not checked);
+                                check_truth: gyro, accel, mag (< 0 = not asked) */
     double mean_tol[3];      /* check_cal: signed mean error per component; < 0 = off */
-    long n;                  /* records, loop count, cut count, nack n, clocks */
+    long n;                  /* records, loop count, cut count, nack n, clocks, tumble seed */
+    int acc;                 /* check_angles into= / check_rms: accumulator, -1 = none */
+    bool report;             /* check_rms: print only */
     int axis;
     phys_frame_t frame;
     bool nowait;
@@ -80,6 +95,8 @@ struct scenario {
     step_t *steps;
     size_t count;
     scenario_board_t board;
+    char acc_name[SCN_MAX_ACC][SCN_ACC_NAME];  /* accumulator names, in order of first use */
+    int nacc;
 };
 
 #endif /* SCENARIO_STEPS_H */

@@ -2,6 +2,7 @@
  * @file app.c
  * @brief Commands, boot report and data records (PROTOCOL.md).
  */
+#include <math.h>
 #include "app.h"
 #include "cmd_parse.h"
 #include "imu_units.h"
@@ -13,6 +14,7 @@
 #define FW_VERSION "0.0.0"
 #endif
 
+static const char STREAM_USAGE[] PROGMEM = "stream angles|sensors|cal|raw|motioncal|off";
 static const char STREAM_NAMES[] PROGMEM = "off\0angles\0sensors\0cal\0raw\0motioncal\0";
 #define STREAM_COUNT 6u
 
@@ -59,6 +61,15 @@ static cal_status_t status_of(cal_store_status_t st, const calib_t *c)
     return (st == CAL_STORE_LOADED && c->flags != 0u) ? CAL_LOADED : CAL_NONE;
 }
 
+static void rec_clear(app_t *app)
+{
+    for (uint8_t i = 0u; i < 9u; i++) {
+        app->rec[i] = 0.0f;
+    }
+    app->rec_n = 0u;
+    app->rec_mag_n = 0u;
+}
+
 void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
 {
     line_reader_init(&app->line);
@@ -70,6 +81,11 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->next_record_ms = 0u;
     app->have_sample = false;
     app->have_mag = false;
+    rec_clear(app);
+    app->gyr_started = false;
+    app->gyr_n = 0u;
+    calp_init(&app->calp);
+    motioncal_init(&app->mc);
 }
 
 static const char *mag_name_P(const app_t *app)
@@ -85,25 +101,27 @@ static void key_P(const char *key_P, const char *value_P)
     term_puts_P(value_P);
 }
 
-void app_report_boot(const app_t *app, const char *reset_P)
+/* " fw=... imu=... mag=... cal=...": shared by @boot and info */
+static void identity(const app_t *app)
 {
-    term_puts_P(PSTR("@boot fw=" FW_VERSION));
+    term_puts_P(PSTR(" fw=" FW_VERSION));
     key_P(PSTR("imu"), mpu9250_imu_name_P(app->dev->imu));
     key_P(PSTR("mag"), mag_name_P(app));
     key_P(PSTR("cal"), cal_name_P(app->cal));
+}
+
+void app_report_boot(const app_t *app, const char *reset_P)
+{
+    term_puts_P(PSTR("@boot"));
+    identity(app);
     key_P(PSTR("reset"), reset_P);
     term_eol();
 }
 
 static const char HELP[] PROGMEM =
-    "# commands (case-insensitive):\n"
-    "#   help                 this list\n"
-    "#   info                 firmware, sensors, calibration, stream and rate\n"
-    "#   stream <name>        angles|sensors|cal|raw|motioncal|off\n"
-    "#   rate <hz>            data records per second, 1..100\n"
-    "#   decl <degrees>       magnetic declination, -180..180 (stored)\n"
-    "#   cal show             the calibration in force\n"
-    "#   cal clear            forget the calibration (defaults in force)\n";
+    "# help info rate decl\n"
+    "# stream angles|sensors|cal|raw|motioncal|off\n"
+    "# cal gyro|accel|mag|all|abort|show|clear\n";
 
 static void cmd_help(void)
 {
@@ -119,10 +137,8 @@ static void cmd_help(void)
 
 static void cmd_info(const app_t *app)
 {
-    term_puts_P(PSTR("= info fw=" FW_VERSION));
-    key_P(PSTR("imu"), mpu9250_imu_name_P(app->dev->imu));
-    key_P(PSTR("mag"), mag_name_P(app));
-    key_P(PSTR("cal"), cal_name_P(app->cal));
+    term_puts_P(PSTR("= info"));
+    identity(app);
     term_puts_P(PSTR(" decl="));
     term_fixed(app->calib.decl_deg, 2u);
     key_P(PSTR("stream"), list_name_P(STREAM_NAMES, (uint8_t)app->stream));
@@ -134,17 +150,13 @@ static void cmd_info(const app_t *app)
 static void cmd_stream(app_t *app, uint8_t argc, char **argv)
 {
     if (argc != 2u) {
-        bad_argument(PSTR("usage: stream angles|sensors|cal|raw|motioncal|off"));
+        bad_argument(STREAM_USAGE);
         return;
     }
     for (uint8_t i = 0u; i < STREAM_COUNT; i++) {
         if (cmd_word_is(argv[1], list_name_P(STREAM_NAMES, i))) {
-            if (i == (uint8_t)STREAM_SENSORS) {
-                bad_argument(PSTR("stream 'sensors' is not available in this version"));
-                return;
-            }
             if (i != (uint8_t)STREAM_OFF && app->dev->imu == IMU_NONE) {
-                error_line(PSTR("no-imu"), PSTR("no IMU answered at boot: nothing to stream"));
+                error_line(PSTR("no-imu"), PSTR("no IMU"));
                 return;
             }
             app->stream = (stream_t)i;
@@ -154,14 +166,14 @@ static void cmd_stream(app_t *app, uint8_t argc, char **argv)
             return;
         }
     }
-    bad_argument(PSTR("usage: stream angles|sensors|cal|raw|motioncal|off"));
+    bad_argument(STREAM_USAGE);
 }
 
 static void cmd_rate(app_t *app, uint8_t argc, char **argv)
 {
     int32_t hz = 0;
     if (argc != 2u || !cmd_parse_i32(argv[1], APP_RATE_MIN_HZ, APP_RATE_MAX_HZ, &hz)) {
-        bad_argument(PSTR("usage: rate <hz>, 1..100"));
+        bad_argument(PSTR("rate 1..100"));
         return;
     }
     app->rate_hz = (uint8_t)hz;
@@ -171,10 +183,10 @@ static void cmd_rate(app_t *app, uint8_t argc, char **argv)
 }
 
 /* Store a new calibration record and put it in force; false (and a message) if refused. */
-static bool save(app_t *app, const calib_t *next)
+static NOINLINE bool save(app_t *app, const calib_t *next)
 {
     if (cal_store_save(app->nvm, next) != STATUS_OK) {
-        bad_argument(PSTR("value out of the plausible range: nothing stored"));
+        bad_argument(PSTR("implausible value: not stored"));
         return false;
     }
     app->calib = *next;
@@ -191,6 +203,13 @@ static void floats(const float *v, uint8_t n, uint8_t decimals)
     }
 }
 
+static void source(const calib_t *c, uint8_t flag)
+{
+    term_puts_P(PSTR(" source="));
+    term_puts_P((c->flags & flag) ? PSTR("measured") : PSTR("default"));
+    term_eol();
+}
+
 static void cmd_cal_show(const app_t *app)
 {
     const calib_t *c = &app->calib;
@@ -199,30 +218,92 @@ static void cmd_cal_show(const app_t *app)
     term_eol();
     term_puts_P(PSTR("= cal gyro bias="));
     floats(c->gyro_bias_dps, 3u, 3u);
-    term_puts_P((c->flags & CALIB_HAS_GYRO) ? PSTR(" source=measured") : PSTR(" source=default"));
-    term_eol();
+    source(c, CALIB_HAS_GYRO);
     term_puts_P(PSTR("= cal accel offset="));
     floats(c->accel_offset_mps2, 3u, 4u);
     term_puts_P(PSTR(" matrix="));
     floats(&c->accel_m[0][0], 9u, 4u);
-    term_puts_P((c->flags & CALIB_HAS_ACCEL) ? PSTR(" source=measured") : PSTR(" source=default"));
-    term_eol();
+    source(c, CALIB_HAS_ACCEL);
     term_puts_P(PSTR("= cal mag offset="));
     floats(c->mag_offset_ut, 3u, 3u);
     term_puts_P(PSTR(" matrix="));
     floats(&c->mag_m[0][0], 9u, 4u);
     term_puts_P(PSTR(" field="));
     term_fixed(c->mag_field_ut, 2u);
-    term_puts_P((c->flags & CALIB_HAS_MAG) ? PSTR(" source=measured") : PSTR(" source=default"));
-    term_eol();
+    source(c, CALIB_HAS_MAG);
     term_puts_P(PSTR("= decl "));
     term_fixed(c->decl_deg, 2u);
     term_eol();
 }
 
-static void cmd_cal(app_t *app, uint8_t argc, char **argv)
+/* cal mag set offset|row1|row2|row3 <a> <b> <c>: results of MagMaster, Magneto, MotionCal ...
+ * entered by hand, body frame, uT; calibrated = M (raw - offset). Each line is stored at once. */
+static NOINLINE void cmd_cal_mag_set(app_t *app, char **argv)
 {
-    if (argc == 2u && cmd_word_is(argv[1], PSTR("show"))) {
+    static const char WHICH[] PROGMEM = "offset\0row1\0row2\0row3\0";
+    float v[3];
+    uint8_t which = 0u;
+    while (which < 4u && !cmd_word_is(argv[3], list_name_P(WHICH, which))) {
+        which++;
+    }
+    for (uint8_t i = 0u; i < 3u; i++) {
+        if (!cmd_parse_float(argv[4u + i], -1000.0f, 1000.0f, &v[i])) {
+            which = 4u;
+        }
+    }
+    if (which >= 4u) {
+        bad_argument(PSTR("offset|row1|row2|row3 a b c"));
+        return;
+    }
+    calib_t next = app->calib;
+    float *dst = (which == 0u) ? next.mag_offset_ut : next.mag_m[which - 1u];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        dst[i] = v[i];
+    }
+    next.flags |= CALIB_HAS_MAG;
+    if (save(app, &next)) {
+        app->cal = CAL_LOADED;
+        term_puts_P(PSTR("= cal mag "));
+        term_puts_P(list_name_P(WHICH, which));
+        term_putc(' ');
+        floats(v, 3u, 4u);
+        term_eol();
+    }
+}
+
+static const char CAL_WORDS[] PROGMEM = "gyro\0accel\0mag\0all\0";
+
+static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
+{
+    if (argc == 2u && cmd_word_is(argv[1], PSTR("abort"))) {
+        if (!calp_is_running(&app->calp)) {
+            bad_argument(PSTR("nothing running"));
+        } else {
+            calp_abort(&app->calp);
+        }
+        return;
+    }
+    if (calp_is_running(&app->calp)) {
+        error_line(PSTR("busy"), PSTR("calibrating (cal abort stops it)"));
+        return;
+    }
+    for (uint8_t i = 0u; argc == 2u && i < 4u; i++) {
+        if (!cmd_word_is(argv[1], list_name_P(CAL_WORDS, i))) {
+            continue;
+        }
+        if (app->dev->imu == IMU_NONE) {
+            error_line(PSTR("no-imu"), PSTR("no IMU"));
+        } else if ((i == 2u || i == 3u) && !app->dev->has_mag) {
+            error_line(PSTR("no-mag"), PSTR("no magnetometer"));
+        } else {
+            calp_start(&app->calp, (calp_sensor_t)(i + 1u), i == 3u, app->dev->asa,
+                       app->last_ms);
+        }
+        return;
+    }
+    if (argc == 7u && cmd_word_is(argv[1], PSTR("mag")) && cmd_word_is(argv[2], PSTR("set"))) {
+        cmd_cal_mag_set(app, argv);
+    } else if (argc == 2u && cmd_word_is(argv[1], PSTR("show"))) {
         cmd_cal_show(app);
     } else if (argc == 2u && cmd_word_is(argv[1], PSTR("clear"))) {
         calib_t next;
@@ -234,15 +315,15 @@ static void cmd_cal(app_t *app, uint8_t argc, char **argv)
             term_eol();
         }
     } else {
-        bad_argument(PSTR("usage: cal show|clear"));
+        bad_argument(PSTR("see help"));
     }
 }
 
-static void cmd_decl(app_t *app, uint8_t argc, char **argv)
+static NOINLINE void cmd_decl(app_t *app, uint8_t argc, char **argv)
 {
     float deg = 0.0f;
     if (argc != 2u || !cmd_parse_float(argv[1], -180.0f, 180.0f, &deg)) {
-        bad_argument(PSTR("usage: decl <degrees>, -180..180"));
+        bad_argument(PSTR("decl -180..180"));
         return;
     }
     calib_t next = app->calib;
@@ -255,7 +336,7 @@ static void cmd_decl(app_t *app, uint8_t argc, char **argv)
     term_eol();
 }
 
-void app_run_line(app_t *app, char *line)
+NOINLINE void app_run_line(app_t *app, char *line)
 {
     char *argv[CMD_MAX_WORDS];
     const uint8_t argc = cmd_split(line, argv);
@@ -266,50 +347,172 @@ void app_run_line(app_t *app, char *line)
         bad_argument(PSTR("too many words"));
         return;
     }
-    if (cmd_word_is(argv[0], PSTR("help"))) {
+    static const char COMMANDS[] PROGMEM = "help\0info\0stream\0rate\0decl\0cal\0";
+    uint8_t cmd = 0u;
+    while (cmd < 6u && !cmd_word_is(argv[0], list_name_P(COMMANDS, cmd))) {
+        cmd++;
+    }
+    switch (cmd) {
+    case 0u:
         cmd_help();
-    } else if (cmd_word_is(argv[0], PSTR("info"))) {
+        break;
+    case 1u:
         if (argc != 1u) {
-            bad_argument(PSTR("info takes no argument"));
+            bad_argument(PSTR("info"));
         } else {
             cmd_info(app);
         }
-    } else if (cmd_word_is(argv[0], PSTR("stream"))) {
+        break;
+    case 2u:
         cmd_stream(app, argc, argv);
-    } else if (cmd_word_is(argv[0], PSTR("rate"))) {
+        break;
+    case 3u:
         cmd_rate(app, argc, argv);
-    } else if (cmd_word_is(argv[0], PSTR("decl"))) {
+        break;
+    case 4u:
         cmd_decl(app, argc, argv);
-    } else if (cmd_word_is(argv[0], PSTR("cal"))) {
+        break;
+    case 5u:
         cmd_cal(app, argc, argv);
-    } else {
+        break;
+    default:
         error_line(PSTR("unknown-command"), PSTR("type 'help' for the list"));
+        break;
     }
 }
 
-void app_feed_byte(app_t *app, uint8_t byte)
+static void feed_line(app_t *app, uint8_t byte)
 {
     switch (line_reader_feed(&app->line, byte)) {
     case LINE_READY:
         app_run_line(app, app->line.buf);
         break;
     case LINE_TOO_LONG:
-        error_line(PSTR("line-too-long"), PSTR("at most 63 characters; nothing was run"));
+        error_line(PSTR("line-too-long"), PSTR("max 63 characters: ignored"));
         break;
     default:
         break;
     }
 }
 
-void app_on_sample(app_t *app, const mpu9250_raw_t *raw)
+/* Gyro-only angles: the Euler-angle rates of eq. 11-12 integrated at 100 Hz from the mean body
+ * rate of 10 samples (the trigonometry at 1 kHz would take a third of the CPU). Near pitch +-90
+ * the rates blow up: that is the failure of this estimate the paper shows. */
+#define GYR_INT_SAMPLES 10u
+
+static void gyro_integrate(app_t *app)
+{
+    const float dt = (float)GYR_INT_SAMPLES / (float)APP_SAMPLE_HZ;
+    const float k = 1.0f / (float)GYR_INT_SAMPLES;
+    const float p = app->gyr_rate_sum[0] * k;
+    const float q = app->gyr_rate_sum[1] * k;
+    const float r = app->gyr_rate_sum[2] * k;
+    float *e = app->gyr_euler_deg;
+    const float phi = e[0] * 0.01745329f;
+    const float theta = e[1] * 0.01745329f;
+    const float sp = (float)sinf(phi);
+    const float cp = (float)cosf(phi);
+    float ct = (float)cosf(theta);
+    const float st = (float)sinf(theta);
+    if (ct < 1.0e-3f && ct > -1.0e-3f) {
+        ct = (ct < 0.0f) ? -1.0e-3f : 1.0e-3f;  /* gimbal lock: keep it finite */
+    }
+    const float qr = q * sp + r * cp;
+    e[0] = e[0] + (p + qr * st / ct) * dt;
+    e[1] = e[1] + (q * cp - r * sp) * dt;
+    e[2] = angles_wrap360(e[2] + qr / ct * dt);
+    /* roll in (-180, 180]; pitch saturates at +-90 (the integration cannot pass the pole) */
+    if (e[1] > 90.0f) {
+        e[1] = 90.0f;
+    } else if (e[1] < -90.0f) {
+        e[1] = -90.0f;
+    }
+    e[0] = angles_wrap360(e[0] + 180.0f) - 180.0f;
+    if (e[0] <= -180.0f) {
+        e[0] = 180.0f;
+    }
+}
+
+static float heading_of(const app_t *app, const float *mag, float roll, float pitch)
+{
+    return app->dev->has_mag ?
+        angles_wrap360(angles_mag_heading(mag, roll, pitch) + app->calib.decl_deg) : 0.0f;
+}
+
+/* A good MotionCal packet: its hard iron, field and soft iron become the magnetometer
+ * calibration, echoed back as MotionCal expects (Cal1: 10 values, Cal2: the 3x3 matrix). */
+static NOINLINE void motioncal_apply(app_t *app)
+{
+    const float *v = app->mc.v;
+    static const uint8_t SOFT[9] PROGMEM = { 4u, 7u, 8u, 7u, 5u, 9u, 8u, 9u, 6u };
+    calib_t next = app->calib;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        next.mag_offset_ut[i] = v[i];
+    }
+    for (uint8_t i = 0u; i < 9u; i++) {
+        next.mag_m[i / 3u][i % 3u] = v[PGM_READ_U8(&SOFT[i])];
+    }
+    next.mag_field_ut = v[3];
+    next.flags |= CALIB_HAS_MAG;
+    if (!save(app, &next)) {
+        return;
+    }
+    app->cal = CAL_LOADED;
+    /* Cal1: the packet's accelerometer and gyro offsets (unused here: 0), then v[0..3] */
+    term_puts_P(PSTR("Cal1:0,0,0,0,0,0,"));
+    floats(v, 4u, 4u);
+    term_eol();
+    term_puts_P(PSTR("Cal2:"));
+    floats(&next.mag_m[0][0], 9u, 4u);
+    term_eol();
+    term_puts_P(PSTR("@cal mag done source=motioncal"));
+    term_eol();
+}
+
+void app_feed_byte(app_t *app, uint8_t byte)
+{
+    int16_t held;
+    const motioncal_event_t ev = motioncal_feed(&app->mc, byte, app->last_ms, &held);
+    if (held >= 0) {
+        feed_line(app, (uint8_t)held);
+    }
+    if (ev == MOTIONCAL_NOT_MINE) {
+        feed_line(app, byte);
+    } else if (ev == MOTIONCAL_GOOD) {
+        motioncal_apply(app);
+    } else if (ev == MOTIONCAL_BAD) {
+        error_line(PSTR("bad-packet"), PSTR("bad CRC: ignored"));
+    }
+}
+
+/* Feed the running procedure (it works on uncalibrated values) and store what it produces. */
+static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
+{
+    calib_t next;
+    if (mag_ok) {
+        calp_feed_mag(&app->calp, app->raw.mag);
+    }
+    const calp_event_t ev = calp_feed(&app->calp, app->accel_mps2, app->gyro_dps, now_ms,
+                                      &app->calib, &next);
+    if (ev == CALP_DONE && save(app, &next)) {
+        app->cal = CAL_LOADED;
+    }
+}
+
+void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
 {
     const mpu9250_t *dev = app->dev;
     app->raw = *raw;
+    app->last_ms = now_ms;
     imu_accel_body_mps2(raw->accel, dev->cfg.accel_fs, app->accel_mps2);
-    calib_apply_accel(&app->calib, app->accel_mps2);
     imu_gyro_body_dps(raw->gyro, dev->cfg.gyro_fs, app->gyro_dps);
+    const bool mag_ok = dev->has_mag && raw->mag_new && !raw->mag_overflow;
+    if (calp_is_running(&app->calp)) {
+        calibrate(app, mag_ok, now_ms);
+    }
+    calib_apply_accel(&app->calib, app->accel_mps2);
     calib_apply_gyro(&app->calib, app->gyro_dps);
-    if (dev->has_mag && raw->mag_new && !raw->mag_overflow) {
+    if (mag_ok) {
         imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
         for (uint8_t i = 0u; i < 3u; i++) {
             app->mag_ut[i] = app->mag_uncal_ut[i];
@@ -322,7 +525,36 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw)
             app->mag_uncal_ut[i] = 0.0f;
         }
     }
+    for (uint8_t i = 0u; i < 3u; i++) {
+        app->rec[i] += app->accel_mps2[i];
+        app->rec[3u + i] += app->gyro_dps[i];
+        if (mag_ok) {
+            app->rec[6u + i] += app->mag_ut[i];
+        }
+    }
+    app->rec_n++;
+    if (mag_ok) {
+        app->rec_mag_n++;
+    }
     app->have_sample = true;
+    if (!app->gyr_started) {
+        if (dev->has_mag && !app->have_mag) {
+            return;
+        }
+        /* start where the accelerometer and the compass say the board is */
+        angles_accel_roll_pitch(app->accel_mps2, &app->gyr_euler_deg[0], &app->gyr_euler_deg[1]);
+        app->gyr_euler_deg[2] = heading_of(app, app->mag_ut, app->gyr_euler_deg[0],
+                                           app->gyr_euler_deg[1]);
+        app->gyr_started = true;
+    }
+    for (uint8_t i = 0u; i < 3u; i++) {
+        app->gyr_rate_sum[i] = (app->gyr_n == 0u ? 0.0f : app->gyr_rate_sum[i]) +
+                               app->gyro_dps[i];
+    }
+    if (++app->gyr_n >= GYR_INT_SAMPLES) {
+        gyro_integrate(app);
+        app->gyr_n = 0u;
+    }
 }
 
 static void field(const char *label_P, bool first)
@@ -340,13 +572,7 @@ static void record_nine_floats(const app_t *app)
 {
     for (uint8_t i = 0u; i < 9u; i++) {
         field(list_name_P(LABELS_9, i), i == 0u);
-        if (i < 3u) {
-            term_fixed(app->accel_mps2[i], 3u);
-        } else if (i < 6u) {
-            term_fixed(app->gyro_dps[i - 3u], 2u);
-        } else {
-            term_fixed(app->mag_ut[i - 6u], 2u);
-        }
+        term_fixed(app->rec[i], (i < 3u) ? 3u : 2u);
     }
     term_eol();
 }
@@ -397,29 +623,44 @@ static void record_motioncal(const app_t *app)
     term_eol();
 }
 
-static void record_angles(const app_t *app)
+/* The labels of both angle records; angles takes entries 6..9, sensors 0..5. Until the fused
+ * attitude exists, the angles record carries the accelerometer's roll and pitch and the compass
+ * heading as yaw and heading. */
+static const char ANGLE_LABELS[] PROGMEM =
+    "acc_roll\0acc_pitch\0gyr_roll\0gyr_pitch\0gyr_yaw\0mag_heading\0"
+    "roll\0pitch\0yaw\0heading\0";
+
+/* sensors: each sensor alone, as in the paper's experiments (eqs. 6-7, 11-12, 13-14) */
+static void record_angles(const app_t *app, bool sensors)
 {
-    float roll;
-    float pitch;
-    angles_accel_roll_pitch(app->accel_mps2, &roll, &pitch);
-    const float heading = app->dev->has_mag ?
-        angles_wrap360(angles_mag_heading(app->mag_ut, roll, pitch) + app->calib.decl_deg) : 0.0f;
-    field(PSTR("roll"), true);
-    term_fixed(roll, 2u);
-    field(PSTR("pitch"), false);
-    term_fixed(pitch, 2u);
-    field(PSTR("yaw"), false);
-    term_fixed(heading, 2u);
-    field(PSTR("heading"), false);
-    term_fixed(heading, 2u);
+    float v[6];
+    angles_accel_roll_pitch(app->rec, &v[0], &v[1]);
+    v[5] = heading_of(app, &app->rec[6], v[0], v[1]);
+    static const uint8_t PICK[2][6] PROGMEM = { { 0u, 1u, 5u, 5u, 0u, 0u },
+                                                { 0u, 1u, 2u, 3u, 4u, 5u } };
+    v[2] = app->gyr_euler_deg[0];
+    v[3] = app->gyr_euler_deg[1];
+    v[4] = app->gyr_euler_deg[2];
+    const uint8_t n = sensors ? 6u : 4u;
+    for (uint8_t i = 0u; i < n; i++) {
+        field(list_name_P(ANGLE_LABELS, (uint8_t)(sensors ? i : 6u + i)), i == 0u);
+        term_fixed(v[PGM_READ_U8(&PICK[sensors ? 1u : 0u][i])], 2u);
+    }
     term_eol();
 }
 
 void app_tick(app_t *app, uint32_t now_ms)
 {
+    app->last_ms = now_ms;
+    if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
+        error_line(PSTR("bad-packet"), PSTR("packet cut short: ignored"));
+    }
     /* no record until every fitted sensor has spoken: never a made-up zero field */
-    if (app->stream == STREAM_OFF || !app->have_sample || (app->dev->has_mag && !app->have_mag) ||
-        (int32_t)(now_ms - app->next_record_ms) < 0) {
+    if (app->stream == STREAM_OFF || !app->have_sample || (app->dev->has_mag && !app->have_mag)) {
+        rec_clear(app);
+        return;
+    }
+    if ((int32_t)(now_ms - app->next_record_ms) < 0) {
         return;
     }
     const uint32_t period = 1000u / app->rate_hz;
@@ -427,9 +668,17 @@ void app_tick(app_t *app, uint32_t now_ms)
     if ((int32_t)(now_ms - app->next_record_ms) >= 0) {
         app->next_record_ms = now_ms + period;  /* fell behind: restart the schedule */
     }
+    /* the sums since the last record become its means (or the last sample, if none came) */
+    for (uint8_t i = 0u; i < 9u; i++) {
+        const uint16_t n = (i < 6u) ? app->rec_n : app->rec_mag_n;
+        const float last = (i < 3u) ? app->accel_mps2[i] :
+                           (i < 6u) ? app->gyro_dps[i - 3u] : app->mag_ut[i - 6u];
+        app->rec[i] = (n > 0u) ? app->rec[i] / (float)n : last;
+    }
     switch (app->stream) {
     case STREAM_ANGLES:
-        record_angles(app);
+    case STREAM_SENSORS:
+        record_angles(app, app->stream == STREAM_SENSORS);
         break;
     case STREAM_CAL:
         record_nine_floats(app);
@@ -443,4 +692,5 @@ void app_tick(app_t *app, uint32_t now_ms)
     default:
         break;
     }
+    rec_clear(app);
 }

@@ -16,6 +16,12 @@
 #define OFF_FLAGS (OFF_VALUES + 4u * N_VALUES)   /* 120 */
 #define OFF_CRC (OFF_FLAGS + 1u)                  /* 121 */
 
+/* A record, 4-byte aligned so that its values can be read in place as a calib_t. */
+typedef union {
+    uint8_t b[CAL_STORE_RECORD_LEN + 1u];
+    float align;
+} record_buf_t;
+
 /* The record holds calib_t's 29 floats in declaration order, which is their order in memory:
  * the struct starts with them and has no padding between members of one type. Checked here at
  * compile time, on the host and on the AVR alike. */
@@ -36,7 +42,15 @@ void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECOR
     rec[OFF_CRC + 1u] = (uint8_t)(crc >> 8);
 }
 
-bool cal_store_decode(const uint8_t rec[CAL_STORE_RECORD_LEN], calib_t *out, uint8_t *seq)
+/* The record's values as a calib_t, in place: they start at byte 4 and have calib_t's layout
+ * up to and including flags (checked above); @p rec must be 4-byte aligned. */
+static const calib_t *record_view(const uint8_t *rec)
+{
+    return (const calib_t *)(const void *)&rec[OFF_VALUES];
+}
+
+/* Magic, version, CRC and plausibility of a record, without copying it. */
+static bool record_ok(const uint8_t *rec)
 {
     if (rec[0] != MAGIC0 || rec[1] != MAGIC1 || rec[OFF_VERSION] != CAL_STORE_VERSION) {
         return false;
@@ -45,14 +59,25 @@ bool cal_store_decode(const uint8_t rec[CAL_STORE_RECORD_LEN], calib_t *out, uin
     if (rec[OFF_CRC] != (uint8_t)(crc & 0xFFu) || rec[OFF_CRC + 1u] != (uint8_t)(crc >> 8)) {
         return false;
     }
-    calib_t c;
-    memcpy(&c, &rec[OFF_VALUES], 4u * N_VALUES);
-    c.flags = rec[OFF_FLAGS];
-    if (!calib_is_plausible(&c)) {
+    return calib_is_plausible(record_view(rec));
+}
+
+static void record_copy(const uint8_t *rec, calib_t *out)
+{
+    memcpy(out, &rec[OFF_VALUES], 4u * N_VALUES);
+    out->flags = rec[OFF_FLAGS];
+}
+
+bool cal_store_decode(const uint8_t rec[CAL_STORE_RECORD_LEN], calib_t *out, uint8_t *seq)
+{
+    /* a copy into an aligned buffer: the caller's may not be */
+    record_buf_t buf;
+    memcpy(buf.b, rec, CAL_STORE_RECORD_LEN);
+    if (!record_ok(buf.b)) {
         return false;
     }
-    *out = c;
-    *seq = rec[OFF_SEQ];
+    record_copy(buf.b, out);
+    *seq = buf.b[OFF_SEQ];
     return true;
 }
 
@@ -63,27 +88,26 @@ static bool seq_newer(uint8_t b, uint8_t a)
     return d != 0u && d < 128u;
 }
 
-/* What the two slots hold. Only the newest record's values are kept: the stack of a 2 KB part
- * has no room for two copies (and records are re-read instead of cached). */
+/* What the two slots hold. Nothing is cached: the stack of a 2 KB part has no room for two
+ * records, so a record is re-read when it is needed. */
 typedef struct {
     bool blank[2];
     uint8_t seq[2];
     int8_t newest;  /* -1: none valid */
 } scan_t;
 
-static void scan(const nvm_if_t *nvm, scan_t *s, calib_t *newest)
+/* Read both slots through @p buf (one record's room); copy the newest valid one to @p newest. */
+static NOINLINE void scan(const nvm_if_t *nvm, scan_t *s, record_buf_t *buf, calib_t *newest)
 {
-    uint8_t rec[CAL_STORE_RECORD_LEN];
-    calib_t c;
     s->newest = -1;
     for (uint8_t i = 0u; i < 2u; i++) {
-        nvm->read(nvm->ctx, (uint16_t)(i * CAL_STORE_SLOT_SIZE), rec, CAL_STORE_RECORD_LEN);
-        s->blank[i] = (rec[0] == 0xFFu);  /* erased, or a save that never finished */
-        if (cal_store_decode(rec, &c, &s->seq[i]) &&
-            (s->newest < 0 || seq_newer(s->seq[i], s->seq[s->newest]))) {
+        nvm->read(nvm->ctx, (uint16_t)(i * CAL_STORE_SLOT_SIZE), buf->b, CAL_STORE_RECORD_LEN);
+        s->blank[i] = (buf->b[0] == 0xFFu);  /* erased, or a save that never finished */
+        s->seq[i] = buf->b[OFF_SEQ];
+        if (record_ok(buf->b) && (s->newest < 0 || seq_newer(s->seq[i], s->seq[s->newest]))) {
             s->newest = (int8_t)i;
             if (newest != 0) {
-                *newest = c;
+                record_copy(buf->b, newest);
             }
         }
     }
@@ -92,7 +116,8 @@ static void scan(const nvm_if_t *nvm, scan_t *s, calib_t *newest)
 cal_store_status_t cal_store_load(const nvm_if_t *nvm, calib_t *out)
 {
     scan_t s;
-    scan(nvm, &s, out);
+    record_buf_t buf;
+    scan(nvm, &s, &buf, out);
     if (s.newest >= 0) {
         return CAL_STORE_LOADED;
     }
@@ -123,10 +148,11 @@ status_t cal_store_save(const nvm_if_t *nvm, const calib_t *c)
         return STATUS_ARG;
     }
     scan_t s;
-    scan(nvm, &s, 0);
+    record_buf_t buf;
+    uint8_t *rec = buf.b;
+    scan(nvm, &s, &buf, 0);
     uint8_t seq = 0u;
     uint8_t target = 0u;
-    uint8_t rec[CAL_STORE_RECORD_LEN];
     if (s.newest >= 0) {
         cal_store_encode(c, s.seq[s.newest], rec);
         if (slot_equals(nvm, (uint16_t)((uint8_t)s.newest * CAL_STORE_SLOT_SIZE), rec)) {

@@ -3,6 +3,7 @@
  * @brief Calibration model.
  */
 #include "calib.h"
+#include "pgm.h"
 
 static void identity3(float m[3][3])
 {
@@ -54,32 +55,40 @@ void calib_apply_mag(const calib_t *c, float v[3])
     calib_apply(c->mag_offset_ut, c->mag_m, in, v);
 }
 
-static bool within(float v, float lo, float hi)
-{
-    return v >= lo && v <= hi;  /* false for NaN */
-}
-
-static bool matrix_ok(const float m[3][3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = 0u; j < 3u; j++) {
-            if (!(i == j ? within(m[i][j], 0.5f, 2.0f) : within(m[i][j], -0.5f, 0.5f))) {
-                return false;
-            }
-        }
-    }
-    return true;
-}
+/* Plausible range of each stored float, in record order (cal_store.c): a value outside is no
+ * calibration a real sensor can need. */
+static const struct {
+    uint8_t count;
+    int16_t lo;   /* in units of 1/10 */
+    int16_t hi;
+} RANGES[] PROGMEM = {
+    { 3u, -50, 50 },          /* accel offset, m/s^2 */
+    { 9u, 0, 0 },             /* accel matrix: diagonal 0.5..2, off-diagonal below 0.5 */
+    { 3u, -500, 500 },        /* gyro bias, deg/s */
+    { 3u, -10000, 10000 },    /* hard iron, uT */
+    { 9u, 0, 0 },             /* soft iron, like the accel matrix */
+    { 1u, 0, 2000 },          /* field strength, uT */
+    { 1u, -1800, 1800 },      /* declination, deg */
+};
 
 bool calib_is_plausible(const calib_t *c)
 {
-    for (uint8_t i = 0u; i < 3u; i++) {
-        if (!within(c->accel_offset_mps2[i], -5.0f, 5.0f) ||
-            !within(c->gyro_bias_dps[i], -50.0f, 50.0f) ||
-            !within(c->mag_offset_ut[i], -1000.0f, 1000.0f)) {
-            return false;
+    /* the floats lead calib_t in record order (checked at compile time in cal_store.c) */
+    const float *v = c->accel_offset_mps2;
+    for (uint8_t r = 0u; r < (uint8_t)(sizeof RANGES / sizeof RANGES[0]); r++) {
+        const uint8_t count = PGM_READ_U8(&RANGES[r].count);
+        for (uint8_t i = 0u; i < count; i++, v++) {
+            float lo = (float)(int16_t)PGM_READ_U16(&RANGES[r].lo) * 0.1f;
+            float hi = (float)(int16_t)PGM_READ_U16(&RANGES[r].hi) * 0.1f;
+            if (count == 9u) {
+                const bool diag = (i % 4u) == 0u;
+                lo = diag ? 0.5f : -0.5f;
+                hi = diag ? 2.0f : 0.5f;
+            }
+            if (!(*v >= lo && *v <= hi)) {
+                return false;  /* NaN fails here too */
+            }
         }
     }
-    return matrix_ok(c->accel_m) && matrix_ok(c->mag_m) && within(c->mag_field_ut, 0.0f, 200.0f) &&
-           within(c->decl_deg, -180.0f, 180.0f) && (c->flags & 0xF8u) == 0u;
+    return (c->flags & 0xF8u) == 0u;
 }

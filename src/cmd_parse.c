@@ -65,58 +65,44 @@ bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out)
 
 bool cmd_parse_float(const char *s, float lo, float hi, float *out)
 {
-    bool neg = false;
-    float v = 0.0f;
-    uint8_t digits = 0u;
-    int16_t exp10 = 0;
+    /* sign, digits, optional point and digits: at most 9 significant digits are kept, so the
+     * mantissa fits an int32 and the value is one multiplication by a power of ten */
+    const bool neg = (*s == '-');
     if (*s == '-' || *s == '+') {
-        neg = (*s == '-');
         s++;
     }
-    for (; *s >= '0' && *s <= '9'; s++) {
-        if (digits < 9u) {
-            v = v * 10.0f + (float)(*s - '0');
-        } else {
-            exp10++;  /* digits beyond float precision still scale the value */
+    int32_t mant = 0;
+    int8_t exp10 = 0;
+    uint8_t digits = 0u;
+    bool point = false;
+    for (; *s != '\0'; s++) {
+        if (*s == '.' && !point) {
+            point = true;
+            continue;
+        }
+        if (*s < '0' || *s > '9') {
+            return false;  /* exponents, hex, inf, nan, junk: not an argument of ours */
         }
         digits++;
-    }
-    if (*s == '.') {
-        s++;
-        for (; *s >= '0' && *s <= '9'; s++) {
-            if (digits < 9u) {
-                v = v * 10.0f + (float)(*s - '0');
-                exp10--;
+        if (mant < 100000000) {
+            mant = mant * 10 + (int32_t)(*s - '0');
+            exp10 = (int8_t)(exp10 - (point ? 1 : 0));
+        } else if (!point) {
+            if (exp10 >= 30) {
+                return false;
             }
-            digits++;
+            exp10++;
         }
     }
     if (digits == 0u) {
         return false;
     }
-    if (*s == 'e') {  /* already lowercased by cmd_split */
-        int32_t e = 0;
-        s++;
-        if (!cmd_parse_i32(s, -30, 30, &e)) {
-            return false;
-        }
-        exp10 = (int16_t)(exp10 + (int16_t)e);
-    } else if (*s != '\0') {
-        return false;
-    }
-    if (exp10 > 30 || exp10 < -45) {
-        /* far outside any argument range: decide without overflowing the float */
-        if (exp10 > 30 && v != 0.0f) {
-            return false;
-        }
-        v = 0.0f;
-        exp10 = 0;
-    }
+    float v = (float)mant;
     for (; exp10 > 0; exp10--) {
         v *= 10.0f;
     }
     for (; exp10 < 0; exp10++) {
-        v /= 10.0f;
+        v *= 0.1f;
     }
     if (neg) {
         v = -v;

@@ -13,16 +13,23 @@
 
 typedef void (*scene_fn)(gfx_page_t *pg, const void *arg);
 
-static void display_draw(display_t *d, scene_fn scene, const void *arg)
+static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg)
 {
+    /* The page buffer lives on the stack only while a frame is drawn (the 2 KB of SRAM have no
+     * room for a buffer that sits idle between frames). The control byte goes right before the
+     * page's bytes so that one transfer sends both. */
+    struct {
+        uint8_t ctrl;
+        gfx_page_t pg;
+    } out;
     if (!d->present) {
         return;
     }
     for (uint8_t page = 0u; page < GFX_PAGES; page++) {
-        gfx_page_begin(&d->out.pg, page);
-        scene(&d->out.pg, arg);
-        d->out.ctrl = SSD1306_CTRL_DATA;
-        if (ssd1306_write_page(d->bus, page, &d->out.ctrl) != STATUS_OK) {
+        gfx_page_begin(&out.pg, page);
+        scene(&out.pg, arg);
+        out.ctrl = SSD1306_CTRL_DATA;
+        if (ssd1306_write_page(d->bus, page, &out.ctrl) != STATUS_OK) {
             d->present = false;
             return;
         }
@@ -54,9 +61,7 @@ static void scene_boot(gfx_page_t *pg, const void *arg)
     w = gfx_text_P(pg, 0, 40, PSTR("CAL "), 1u);
     gfx_text_P(pg, (int16_t)w, 40, CAL_TEXT[info->cal], 1u);
     if (info->imu->imu == IMU_NONE) {
-        gfx_text_P(pg, 0, 54, PSTR("no IMU: check wiring"), 1u);
-    } else {
-        gfx_text_P(pg, 0, 54, PSTR("serial 115200 baud"), 1u);
+        gfx_text_P(pg, 0, 54, PSTR("check wiring"), 1u);
     }
 }
 

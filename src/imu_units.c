@@ -3,9 +3,10 @@
  * @brief Unit conversion and frame mapping.
  */
 #include "imu_units.h"
+#include "pgm.h"
 
 /* PS 3.1/3.2 (HARDWARE.md 1.6): 131 / 65.5 / 32.8 / 16.4 LSB per deg/s, 16384 >> fs per g. */
-static const float GYRO_LSB_PER_DPS[4] = { 131.0f, 65.5f, 32.8f, 16.4f };
+static const uint16_t GYRO_LSB_PER_DPS_X10[4] PROGMEM = { 1310u, 655u, 328u, 164u };
 
 /* AK8963 Table 8.3: +-4912 uT over +-32760 counts in 16-bit mode. */
 #define AK8963_UT_PER_LSB (4912.0f / 32760.0f)
@@ -27,9 +28,9 @@ void imu_ak_to_body(const float chip[3], float body[3])
     body[2] = chip[2];
 }
 
-void imu_accel_body_mps2(const int16_t raw[3], uint8_t fs, float out[3])
+/* counts * scale in the chip frame, then the MPU chip-to-body mapping */
+static void mpu_scaled(const int16_t raw[3], float scale, float out[3])
 {
-    const float scale = IMU_G_MPS2 / (float)(16384u >> (fs & 3u));
     float chip[3];
     for (uint8_t i = 0u; i < 3u; i++) {
         chip[i] = (float)raw[i] * scale;
@@ -37,14 +38,14 @@ void imu_accel_body_mps2(const int16_t raw[3], uint8_t fs, float out[3])
     imu_mpu_to_body(chip, out);
 }
 
+void imu_accel_body_mps2(const int16_t raw[3], uint8_t fs, float out[3])
+{
+    mpu_scaled(raw, IMU_G_MPS2 / (float)(16384u >> (fs & 3u)), out);
+}
+
 void imu_gyro_body_dps(const int16_t raw[3], uint8_t fs, float out[3])
 {
-    const float scale = 1.0f / GYRO_LSB_PER_DPS[fs & 3u];
-    float chip[3];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        chip[i] = (float)raw[i] * scale;
-    }
-    imu_mpu_to_body(chip, out);
+    mpu_scaled(raw, 10.0f / (float)PGM_READ_U16(&GYRO_LSB_PER_DPS_X10[fs & 3u]), out);
 }
 
 void imu_mag_body_ut(const int16_t raw[3], const uint8_t asa[3], float out[3])

@@ -4,52 +4,67 @@
  *
  * Accumulation. With d = m - ref, |d| <= 2047 per axis, every monomial of degree <= 4 is below
  * 2047^4 < 2^44 in magnitude, and n <= 2^19 - 1 samples keep each sum below 2^63: exact int64.
- * Degree-2 monomials are 16x16->32 products (< 2^22); degree 3 is a square times d and degree 4
- * a product of two squares, both 32x32->64 (libgcc's __mulsidi3 on the AVR), never the general
- * 64x64 multiply.
+ * Each sum is a product of two factors of f = (x, y, z, xx, xy, xz, yy, yz, zz, 1) (the squares
+ * 16x16->32, below 2^22): one table-driven loop of 32x32->64 multiply-accumulates (libgcc's
+ * __mulsidi3 on the AVR), never the general 64x64 multiply.
  *
  * Solve, as a state machine of bounded steps:
- *  1. shift the sums exactly (uint64 modular arithmetic, binomial expansion one axis at a time)
- *     to the integer min/max midpoint, which becomes the new ref;
+ *  1. shift the sums exactly (uint64 modular arithmetic, bytewise) to the integer min/max
+ *     midpoint, which becomes the new ref: per axis, four Pascal passes S_e -= k S_(e-1) over the
+ *     monomials in descending degree order;
  *  2. normalise: moments = sum / (n s^deg) with s = the largest half-range, so the data lie in
  *     [-1, 1] about an origin well inside the ellipsoid and the normal matrix is well scaled;
- *  3. least squares of q(x) = x^T A x + 2 b^T x = 1 over the 9 monomials x^2 ... z: the normal
- *     matrix holds only moments of degree 2..4; Cholesky with a relative pivot test;
- *  4. Jacobi eigen-decomposition of A: c = -A^-1 b, gamma = 1 + c^T A c, A' = A / gamma, and
- *     W' = R' A'^(1/2) with R' = det(A')^(-1/6) (det W' = 1);
- *  5. residual and direction spread, then the gates.
+ *  3. least squares of q(x) = x^T A x + 2 b^T x = 1 over the 9 monomials x^2 ... z: Cholesky of
+ *     the 10 x 10 moment matrix of (x^2 ... z, 1), with a relative pivot test on the first 9
+ *     columns. Its last row is the forward substitution L^-1 v and its last pivot the minimum
+ *     mean squared algebraic residual 1 - v^T M^-1 v; back substitution gives p in place;
+ *  4. no eigen-decomposition: A > 0 by its leading minors, c = -A^-1 b from the adjugate,
+ *     gamma = 1 + c^T A c, A' = A / gamma, R' = det(A')^(-1/6), and W' = R' A'^(1/2) (det 1) by
+ *     Denman-Beavers iterations on R'^2 A' (each an adjugate and an average);
+ *  5. direction spread: the smallest eigenvalue of the calibrated covariance by Newton on its
+ *     characteristic polynomial (again adjugates), then the gates.
+ * One adjugate routine serves these, the frame change of mag_fit_transform() (a polar
+ * decomposition) and its matrix inverse. Only + - * / and sqrt are used, which are exact-rounded
+ * alike in avr-libc and on the host: both builds give the same bits.
  *
  * Residual: q(x) - 1 = gamma (rho^2 - 1) with rho = |A'^(1/2)(x - c)|, so from the moments
- * mean (rho^2 - 1)^2 = (p^T M p - 2 p^T v + 1) / gamma^2 exactly; the reported figure is half its
+ * mean (rho^2 - 1)^2 = e2 / gamma^2 exactly, e2 the last pivot; the reported figure is half its
  * square root, which equals RMS(rho - 1) to first order.
  */
 #include "mag_fit.h"
 
+#include <float.h>
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "pgm.h"
 
+/* Size matters more than speed here: keep the shared helpers out of line. */
+#if defined(__GNUC__)
+#define NOINLINE __attribute__((noinline))
+#else
+#define NOINLINE
+#endif
+
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "mul_sub() works on the little-endian bytes of the int64 sums"
+#endif
+
 /* The accumulator's SRAM budget (C99 has no static assert: a negative array size fails). */
 typedef char mag_fit_size_check[(sizeof(mag_fit_t) <= 340u) ? 1 : -1];
 
-/* Solve phases. */
+/* Solve phases, in order. */
 enum {
-    PH_SHIFT = 0,  /* idx: axis 0..2 */
-    PH_SCALE,
-    PH_BUILD,      /* idx: row 0..8 */
-    PH_CHOL,       /* idx: column 0..8 */
-    PH_FWD,
-    PH_BACK,
-    PH_RESID,      /* idx: row 0..8 */
-    PH_EIG_A,      /* idx: rotation pair 0..2 */
+    PH_SHIFT = 0, /* u.sh: axis, pass, monomial */
+    PH_CHOL,      /* idx: column 0..9 of the moment matrix */
+    PH_BACK,      /* idx: 0..8, row 8 - idx */
     PH_CENTRE,
-    PH_ROOTS,
-    PH_SOFT,
+    PH_SCALE,
+    PH_SQRT,      /* idx: 2 steps per Denman-Beavers iteration */
     PH_COV,
-    PH_COV_MUL1,
-    PH_COV_MUL2,
-    PH_EIG_B,
+    PH_COV_MUL,
+    PH_LMIN,      /* idx: Newton iteration */
     PH_GATES,
     PH_DONE
 };
@@ -58,80 +73,178 @@ enum {
  * float rounding (2^-24) is amplified by at most about its inverse, 1e3. Measured: the real
  * recordings of the tests have >= 0.24, a flat turn in a tilted plane 3e-6. */
 #define CHOL_MIN_PIVOT 1e-3f
-/* Jacobi: off-diagonal element treated as zero below this fraction of its diagonal pair. */
-#define JACOBI_EPS 1e-7f
-#define JACOBI_MAX_SWEEPS 8u
-/* Shift multiply-subtracts per solve step: about 600 AVR cycles each with the 64-bit loads and
- * stores, so a step stays near 11,000 cycles. */
-#define SHIFT_OPS 16u
+/* Denman-Beavers iterations of the square root of a det-1 matrix (Newton on each eigenvalue):
+ * 6 reach the float rounding for eigenvalues within [1/30, 30], i.e. ellipsoid axis ratios up
+ * to about 12 (1.0 for a sphere, 2.2 in the real recordings; 100 in A's eigenvalues leaves
+ * 5e-6). The polar iterations of mag_fit_transform() likewise for singular values within
+ * [1/5, 5] of W T^-1 |det T|^(1/3) (about 1 +- 0.3 on the board). */
+#define SQRT_ITER 6u
+/* Newton iterations for the smallest eigenvalue of the calibrated covariance: monotone from 0,
+ * linear at worst (2/3 per iteration for three equal eigenvalues, 1.5e-3 left after 16). */
+#define LMIN_ITER 16u
+/* Shift multiply-subtracts per solve step (about 1,100 AVR cycles each with the bookkeeping). */
+#define SHIFT_OPS 10u
+/* The packed 10 x 10 Cholesky factor: row i starts at TRI(i); row 9 is w = L^-1 v, then p. */
+#define TRI(i) ((uint8_t)(((i) * ((i) + 1u)) >> 1))
+#define L_P 45u
+#define L_E2 54u
 
-/* Exponents of the regressors x^2 y^2 z^2 xy xz yz x y z and the constant 1 (index 9), packed
- * a | b << 2 | c << 4. The unknowns of the plain monomials are a b c 2d 2e 2f 2g 2h 2i: scaling
- * the columns changes neither the solution nor the pivot ratios. */
-#define PHI_ONE 9u
-static const uint8_t PHI_EXP[10] PROGMEM = {
-    0x02u, 0x08u, 0x20u, 0x05u, 0x11u, 0x14u, 0x01u, 0x04u, 0x10u, 0x00u
+/* The 10 x 10 moment matrix of the regressors (x^2 y^2 z^2 xy xz yz x y z 1), packed lower
+ * triangle: the slot of each product's sum | (degree - 1) << 6, 0xFF for the constant. The
+ * unknowns of the plain monomials are a b c 2d 2e 2f 2g 2h 2i: scaling the columns changes
+ * neither the solution nor the pivot ratios. */
+#define MOM_ONE 0xFFu
+static const uint8_t MOMENT[55] PROGMEM = {
+    0xD3u, 0xD6u, 0xDDu, 0xD8u, 0xDFu, 0xE1u, 0xD4u, 0xD9u, 0xDBu, 0xD6u, 0xD5u, 0xDAu, 0xDCu,
+    0xD7u, 0xD8u, 0xD7u, 0xDEu, 0xE0u, 0xDAu, 0xDBu, 0xDFu, 0x89u, 0x8Cu, 0x8Eu, 0x8Au, 0x8Bu,
+    0x8Du, 0x43u, 0x8Au, 0x8Fu, 0x91u, 0x8Cu, 0x8Du, 0x90u, 0x44u, 0x46u, 0x8Bu, 0x90u, 0x92u,
+    0x8Du, 0x8Eu, 0x91u, 0x45u, 0x47u, 0x48u, 0x43u, 0x46u, 0x48u, 0x44u, 0x45u, 0x47u, 0x00u,
+    0x01u, 0x02u, 0xFFu
 };
 
-/* Degree-3 sums as (square index, d index) and degree-4 sums as (square, square), squares in the
- * order xx xy xz yy yz zz, listed in the monomial order of mono_idx(). */
-static const uint8_t PROD3[10][2] PROGMEM = {
-    { 0u, 0u }, { 0u, 1u }, { 0u, 2u }, { 3u, 0u }, { 1u, 2u },
-    { 5u, 0u }, { 3u, 1u }, { 3u, 2u }, { 5u, 1u }, { 5u, 2u }
+/* Entries (x_i x_j) of the moment matrix, i, j = 0..2: TRI(6 + max) + 6 + min. */
+static const uint8_t COV_IDX[9] PROGMEM = { 27u, 34u, 42u, 34u, 35u, 43u, 42u, 43u, 44u };
+
+/* Each sum in slot order as a product f[hi] f[lo] of f = (x, y, z, xx, xy, xz, yy, yz, zz, 1),
+ * packed hi << 4 | lo. */
+static const uint8_t PAIRS[MAG_FIT_NSUM] PROGMEM = {
+    0x09u, 0x19u, 0x29u,                                            /* x y z */
+    0x39u, 0x49u, 0x59u, 0x69u, 0x79u, 0x89u,                       /* xx .. zz */
+    0x30u, 0x31u, 0x32u, 0x60u, 0x42u, 0x80u, 0x61u, 0x62u, 0x81u, 0x82u, /* xxx .. zzz */
+    0x33u, 0x34u, 0x35u, 0x36u, 0x37u, 0x38u, 0x46u, 0x47u, 0x48u, 0x58u, /* xxxx .. xzzz */
+    0x66u, 0x67u, 0x68u, 0x78u, 0x88u                               /* yyyy .. zzzz */
 };
-static const uint8_t PROD4[15][2] PROGMEM = {
-    { 0u, 0u }, { 0u, 1u }, { 0u, 2u }, { 0u, 3u }, { 0u, 4u }, { 0u, 5u }, { 1u, 3u },
-    { 1u, 4u }, { 1u, 5u }, { 2u, 5u }, { 3u, 3u }, { 3u, 4u }, { 3u, 5u }, { 4u, 5u },
-    { 5u, 5u }
+
+/* The shift: for each axis and slot (x y z | xx xy xz yy yz zz | xxx xxy ...: by degree, then
+ * a descending, then b descending), the slot of the monomial with one power of that axis fewer
+ * (63 for the constant: the count n) | (that power - 1) << 6; 0xFF where the power is 0. */
+#define LOW_NONE 0xFFu
+#define LOW_COUNT 63u
+static const uint8_t LOWER[3][MAG_FIT_NSUM] PROGMEM = {
+    { 0x3Fu, 0xFFu, 0xFFu, 0x40u, 0x01u, 0x02u, 0xFFu, 0xFFu, 0xFFu, 0x83u, 0x44u, 0x45u,
+      0x06u, 0x07u, 0x08u, 0xFFu, 0xFFu, 0xFFu, 0xFFu, 0xC9u, 0x8Au, 0x8Bu, 0x4Cu, 0x4Du,
+      0x4Eu, 0x0Fu, 0x10u, 0x11u, 0x12u, 0xFFu, 0xFFu, 0xFFu, 0xFFu, 0xFFu },
+    { 0xFFu, 0x3Fu, 0xFFu, 0xFFu, 0x00u, 0xFFu, 0x41u, 0x02u, 0xFFu, 0xFFu, 0x03u, 0xFFu,
+      0x44u, 0x05u, 0xFFu, 0x86u, 0x47u, 0x08u, 0xFFu, 0xFFu, 0x09u, 0xFFu, 0x4Au, 0x0Bu,
+      0xFFu, 0x8Cu, 0x4Du, 0x0Eu, 0xFFu, 0xCFu, 0x90u, 0x51u, 0x12u, 0xFFu },
+    { 0xFFu, 0xFFu, 0x3Fu, 0xFFu, 0xFFu, 0x00u, 0xFFu, 0x01u, 0x42u, 0xFFu, 0xFFu, 0x03u,
+      0xFFu, 0x04u, 0x45u, 0xFFu, 0x06u, 0x47u, 0x88u, 0xFFu, 0xFFu, 0x09u, 0xFFu, 0x0Au,
+      0x4Bu, 0xFFu, 0x0Cu, 0x4Du, 0x8Eu, 0xFFu, 0x0Fu, 0x50u, 0x91u, 0xD2u }
 };
 
-/* Monomial x^a y^b z^c, 1 <= a+b+c <= 4, to its slot: by degree, then a descending, then b
- * descending (x y z | xx xy xz yy yz zz | xxx xxy ...). */
-static const uint8_t MONO_OFFSET[5] PROGMEM = { 0u, 0u, 3u, 9u, 19u };
+static const mag_fit_config_t CFG_DEFAULT PROGMEM = {
+    500u, 60u, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f
+};
 
-static uint8_t mono_idx(uint8_t a, uint8_t b, uint8_t c)
+/* d -= x k (mod 2^64) on little-endian bytes: 8 byte steps, no 64 x 64 multiply. */
+static void mul_sub(uint8_t *d, const uint8_t *x, int16_t k)
 {
-    const uint8_t deg = (uint8_t)(a + b + c);
-    const uint8_t e = (uint8_t)(deg - a);
-    return (uint8_t)(PGM_READ_U8(&MONO_OFFSET[deg]) + ((e * (e + 1u)) >> 1) + (e - b));
-}
-
-static bool is_finite(float x)
-{
-    return (x - x) == 0.0f;
-}
-
-static float absf(float x)
-{
-    return (x < 0.0f) ? -x : x;
-}
-
-/* s * k mod 2^64 (k sign-extended). libgcc's __muldi3 (about 360 AVR cycles) measured faster than
- * composing 32-bit partial products, which needs avr-gcc's slow 64-bit shifts. */
-static uint64_t mul_u64_s16(uint64_t s, int16_t k)
-{
-    return s * (uint64_t)(int64_t)k;
-}
-
-/* uint64 back to int64 without relying on implementation-defined conversion. */
-static int64_t to_s64(uint64_t u)
-{
-    if (u <= (uint64_t)INT64_MAX) {
-        return (int64_t)u;
+    const bool add = k < 0;
+    const uint16_t kk = (uint16_t)(add ? -k : k);
+    uint32_t pc = 0u;              /* product and its carry */
+    uint16_t c = add ? 0u : 1u;    /* d - P = d + ~P + 1 */
+    for (uint8_t i = 0u; i < 8u; i++) {
+        pc += (uint32_t)x[i] * kk;
+        const uint8_t pb = add ? (uint8_t)pc : (uint8_t)~(uint8_t)pc;
+        pc >>= 8;
+        c = (uint16_t)(c + d[i] + pb);
+        d[i] = (uint8_t)c;
+        c >>= 8;
     }
-    return -(int64_t)(~u) - 1;
+}
+
+/* sum_k a[k sa] b[k sb], k < n */
+static float dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t sb)
+{
+    float acc = 0.0f;
+    for (; n != 0u; n--) {
+        acc += *a * *b;
+        a += sa;
+        b += sb;
+    }
+    return acc;
+}
+
+/* out = op(a) op(b), 3 x 3; tr bit 0 transposes a, bit 1 b. out must not alias a or b. */
+static void mat3_mul(const float a[3][3], const float b[3][3], float out[3][3], uint8_t tr)
+{
+    const uint8_t ai = (tr & 1u) ? 1u : 3u; /* step to the next row of op(a) */
+    const uint8_t bj = (tr & 2u) ? 3u : 1u; /* step to the next column of op(b) */
+    float *o = &out[0][0];
+    const float *ar = &a[0][0];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float *bc = &b[0][0];
+        for (uint8_t j = 0u; j < 3u; j++) {
+            *o++ = dot(ar, bc, 3u, (uint8_t)(4u - ai), (uint8_t)(4u - bj));
+            bc += bj;
+        }
+        ar += ai;
+    }
+}
+
+static void set_identity(float v[3][3])
+{
+    memset(v, 0, 9u * sizeof(float));
+    for (uint8_t i = 0u; i < 3u; i++) {
+        v[i][i] = 1.0f;
+    }
+}
+
+/* out = adj(m), so m^-1 = adj / det: column i is the cross product of rows i+1 and i+2 (a
+ * symmetric m gives a bitwise symmetric adj). out must not alias m. @return det m. */
+static NOINLINE float adj3(const float m[3][3], float out[3][3])
+{
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float *r1 = m[(i == 2u) ? 0u : i + 1u];
+        const float *r2 = m[(i == 0u) ? 2u : i - 1u];
+        for (uint8_t j = 0u; j < 3u; j++) {
+            const uint8_t j1 = (j == 2u) ? 0u : (uint8_t)(j + 1u);
+            const uint8_t j2 = (j == 0u) ? 2u : (uint8_t)(j - 1u);
+            out[j][i] = r1[j1] * r2[j2] - r1[j2] * r2[j1];
+        }
+    }
+    return dot(m[0], &out[0][0], 3u, 1u, 3u);
+}
+
+/* x = x / 2 + c y^T: the averaging step of the Denman-Beavers and polar iterations, with
+ * c = 1 / (2 det) and y an adjugate. */
+static NOINLINE void mix(float x[3][3], const float y[3][3], float c)
+{
+    float *xp = &x[0][0];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float *yc = &y[0][i];
+        for (uint8_t j = 0u; j < 3u; j++) {
+            *xp = 0.5f * *xp + c * *yc;
+            xp++;
+            yc += 3;
+        }
+    }
+}
+
+/* x^(-1/3) for a positive normal x: the exponent trick to within 3.5 %, then 3 Newton steps
+ * y <- y (4 - x y^3) / 3 (the relative error e becomes about 2 e^2). Only + - * and integer
+ * operations, which are exact-rounded alike on the AVR and the host, so both builds agree to the
+ * bit (avr-libc's cbrt() and glibc's cbrtf() differ in the last bit for ~40 % of inputs). */
+static NOINLINE float inv_cbrt(float x)
+{
+    uint32_t i;
+    memcpy(&i, &x, sizeof i);
+    i = 0x54A2FA8Cu - i / 3u;
+    float y;
+    memcpy(&y, &i, sizeof y);
+    for (uint8_t k = 0u; k < 3u; k++) {
+        y = y * (4.0f - x * y * y * y) * (1.0f / 3.0f);
+    }
+    return y;
 }
 
 void mag_fit_config_default(mag_fit_config_t *cfg)
 {
-    cfg->min_samples = 500u;
-    cfg->min_coverage_pct = 60u;
-    cfg->min_spread_pct = 40u;
-    cfg->field_gate = true;
-    cfg->max_residual_pct = 10.0f;
-    cfg->field_scale = 1.0f;
-    cfg->min_field = 15.0f;
-    cfg->max_field = 100.0f;
+    const uint8_t *src = (const uint8_t *)&CFG_DEFAULT;
+    uint8_t *dst = (uint8_t *)cfg;
+    for (uint8_t i = 0u; i < sizeof *cfg; i++) {
+        dst[i] = PGM_READ_U8(src + i);
+    }
 }
 
 void mag_fit_init(mag_fit_t *fit)
@@ -144,96 +257,80 @@ uint32_t mag_fit_count(const mag_fit_t *fit)
     return fit->n;
 }
 
-static void mark_bin(mag_fit_t *fit, const int16_t m[3])
+/* *s += a b, one copy of the 32 x 32 -> 64 multiply-accumulate (libgcc's __mulsidi3). */
+static NOINLINE void mac(int64_t *s, int32_t a, int32_t b)
 {
-    /* v = 2 (m - midpoint): integer, no rounding. */
-    int32_t v[3];
-    uint8_t ax = 0u;
-    int32_t vmax = 0;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        v[i] = 2 * (int32_t)m[i] - (int32_t)fit->min[i] - (int32_t)fit->max[i];
-        const int32_t av = (v[i] < 0) ? -v[i] : v[i];
-        if (av > vmax) {
-            vmax = av;
-            ax = i;
-        }
-    }
-    if (vmax == 0) {
-        return;
-    }
-    /* Face = dominant axis and sign; within it 3 x 3 cells split at +-vmax / 4: the tangent-plane
-     * cut that makes the nine solid angles equal to 2.5 % (centre +1.2, edge -2.5, corner
-     * +2.2 %). */
-    uint8_t cell = 0u;
-    for (uint8_t j = 1u; j <= 2u; j++) {
-        const uint8_t o = (uint8_t)((ax + j >= 3u) ? ax + j - 3u : ax + j);
-        const int32_t w = 4 * v[o];
-        const uint8_t c = (w > vmax) ? 2u : ((w < -vmax) ? 0u : 1u);
-        cell = (uint8_t)(cell * 3u + c);
-    }
-    const uint8_t bin = (uint8_t)((2u * ax + ((v[ax] < 0) ? 1u : 0u)) * 9u + cell);
-    fit->bins[bin >> 3] |= (uint8_t)(1u << (bin & 7u));
+    *s += (int64_t)a * b;
 }
 
 bool mag_fit_add(mag_fit_t *fit, const int16_t m[3])
 {
-    if (fit->solving != 0u || fit->n >= MAG_FIT_N_MAX) {
+    const uint32_t n = fit->n;
+    if (fit->solving != 0u || n >= MAG_FIT_N_MAX) {
         return false;
     }
-    if (fit->n == 0u) {
-        for (uint8_t i = 0u; i < 3u; i++) {
-            fit->ref[i] = m[i];
-            fit->min[i] = m[i];
-            fit->max[i] = m[i];
-        }
-    }
-    int16_t d[3];
+    const bool first = n == 0u;
+    int32_t f[10]; /* x y z, xx xy xz yy yz zz, 1 */
     for (uint8_t i = 0u; i < 3u; i++) {
-        const int32_t t = (int32_t)m[i] - (int32_t)fit->ref[i];
-        if (t > MAG_FIT_D_MAX || t < -MAG_FIT_D_MAX) {
+        const int16_t x = m[i];
+        if (first) {
+            fit->ref[i] = x;
+            fit->min[i] = x;
+            fit->max[i] = x;
+        }
+        f[i] = (int32_t)x - fit->ref[i];
+        if ((uint32_t)(f[i] + MAG_FIT_D_MAX) > 2u * MAG_FIT_D_MAX) {
             return false;
         }
-        d[i] = (int16_t)t;
     }
+    /* The extremes, and v = 2 (m - midpoint) for the direction bin: integer, no rounding;
+     * |v| <= 2 * 4094 as every accepted sample and the extremes lie within MAG_FIT_D_MAX of ref,
+     * so 4 v fits an int16. */
+    int16_t v[3];
+    int16_t vmax = 0;
+    uint8_t ax = 0u;
     for (uint8_t i = 0u; i < 3u; i++) {
-        if (m[i] < fit->min[i]) {
-            fit->min[i] = m[i];
+        const int16_t x = m[i];
+        int16_t *lo = &fit->min[i];
+        int16_t *hi = &fit->max[i];
+        if (x < *lo) {
+            *lo = x;
         }
-        if (m[i] > fit->max[i]) {
-            fit->max[i] = m[i];
+        if (x > *hi) {
+            *hi = x;
+        }
+        const int16_t w = (int16_t)((x - *lo) + (x - *hi));
+        v[i] = w;
+        const int16_t aw = (w < 0) ? (int16_t)-w : w;
+        if (aw > vmax) {
+            vmax = aw;
+            ax = i;
         }
     }
-    fit->n++;
-
-    /* Squares and cross products: 16x16->32, below 2^22. The sums are walked in slot order
-     * (a pointer walk: avr-gcc addresses each 8-byte sum once, not byte by byte through X). */
-    int32_t q[6];
-    q[0] = (int32_t)d[0] * d[0];
-    q[1] = (int32_t)d[0] * d[1];
-    q[2] = (int32_t)d[0] * d[2];
-    q[3] = (int32_t)d[1] * d[1];
-    q[4] = (int32_t)d[1] * d[2];
-    q[5] = (int32_t)d[2] * d[2];
-    int64_t *s = fit->s;
+    int32_t *q = &f[3];
     for (uint8_t i = 0u; i < 3u; i++) {
-        *s++ += d[i];
+        for (uint8_t j = i; j < 3u; j++) {
+            *q++ = (int32_t)(int16_t)f[i] * (int16_t)f[j];
+        }
     }
-    for (uint8_t i = 0u; i < 6u; i++) {
-        *s++ += q[i];
+    *q = 1;
+    fit->n = n + 1u;
+    for (uint8_t i = 0u; i < MAG_FIT_NSUM; i++) {
+        const uint8_t pr = PGM_READ_U8(&PAIRS[i]);
+        mac(&fit->s[i], f[pr >> 4], f[pr & 15u]);
     }
-    const uint8_t *t = &PROD3[0][0];
-    for (uint8_t i = 0u; i < 10u; i++) {
-        const int64_t v = (int64_t)q[PGM_READ_U8(t)] * d[PGM_READ_U8(t + 1)];
-        t += 2;
-        *s++ += v;
+    /* Face = dominant axis and sign; within it 3 x 3 cells split at +-vmax / 4: the tangent-plane
+     * cut that makes the nine solid angles equal to 2.5 % (centre +1.2, edge -2.5, corner
+     * +2.2 %). */
+    if (vmax != 0) {
+        uint8_t bin = (uint8_t)(2u * ax + ((v[ax] < 0) ? 1u : 0u));
+        for (uint8_t j = 1u; j <= 2u; j++) {
+            const uint8_t o = (uint8_t)((ax + j >= 3u) ? ax + j - 3u : ax + j);
+            const int16_t w = (int16_t)(4 * v[o]);
+            bin = (uint8_t)(bin * 3u + ((w > vmax) ? 2u : ((w < -vmax) ? 0u : 1u)));
+        }
+        fit->bins[bin >> 3] |= (uint8_t)(1u << (bin & 7u));
     }
-    t = &PROD4[0][0];
-    for (uint8_t i = 0u; i < 15u; i++) {
-        const int64_t v = (int64_t)q[PGM_READ_U8(t)] * q[PGM_READ_U8(t + 1)];
-        t += 2;
-        *s++ += v;
-    }
-    mark_bin(fit, m);
     return true;
 }
 
@@ -250,230 +347,119 @@ uint8_t mag_fit_coverage_pct(const mag_fit_t *fit)
 
 bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3])
 {
-    float half[3];
-    float mean = 0.0f;
+    /* scale = mean half-range / half-range = (sum of ranges) / (3 range), exact integers (the
+     * ranges are at most 2 MAG_FIT_D_MAX) */
+    int16_t sum = 0;
     bool ok = fit->n > 0u;
     for (uint8_t i = 0u; i < 3u; i++) {
-        offset[i] = 0.5f * ((float)fit->min[i] + (float)fit->max[i]);
-        half[i] = 0.5f * ((float)fit->max[i] - (float)fit->min[i]);
-        mean += half[i] * (1.0f / 3.0f);
-        if (!(half[i] > 0.0f)) {
-            ok = false;
-        }
+        const int16_t r = (int16_t)(fit->max[i] - fit->min[i]);
+        sum = (int16_t)(sum + r);
+        ok = ok && r > 0;
     }
     for (uint8_t i = 0u; i < 3u; i++) {
-        if (!ok) {
-            offset[i] = 0.0f;
-            scale[i] = 0.0f;
-        } else {
-            scale[i] = mean / half[i];
-        }
+        const int16_t r = (int16_t)(fit->max[i] - fit->min[i]);
+        offset[i] = ok ? 0.5f * (float)((int32_t)fit->min[i] + fit->max[i]) : 0.0f;
+        scale[i] = ok ? (float)sum / (float)(3 * r) : 0.0f;
     }
     return ok;
 }
 
 /* ------------------------------------------------------------------------------------ solve */
 
-/* Normalised moment mean(phi_r phi_c) = sum / (n s^deg) of the product of two regressors. */
-static float moment(const mag_fit_solver_t *sv, uint8_t r, uint8_t c)
+/* Entry t of the packed moment matrix: sum / (n s^deg). */
+static float moment(const mag_fit_solver_t *sv, uint8_t t)
 {
-    const uint8_t er = PGM_READ_U8(&PHI_EXP[r]);
-    const uint8_t ec = PGM_READ_U8(&PHI_EXP[c]);
-    const uint8_t a = (uint8_t)((er & 3u) + (ec & 3u));
-    const uint8_t b = (uint8_t)(((er >> 2) & 3u) + ((ec >> 2) & 3u));
-    const uint8_t z = (uint8_t)((er >> 4) + (ec >> 4));
-    const uint8_t deg = (uint8_t)(a + b + z);
-    if (deg == 0u) {
+    const uint8_t e = PGM_READ_U8(&MOMENT[t]);
+    if (e == MOM_ONE) {
         return 1.0f;
     }
-    return (float)sv->fit->s[mono_idx(a, b, z)] * sv->inv[deg];
+    return (float)sv->fit->s[e & 63u] * sv->inv[(e >> 6) + 1u];
 }
 
-/* Shift one line of sums along axis ax by k, exactly. A line holds the monomials that differ only
- * in the exponent e of this axis (others o1, o2); S_e <- sum_i C(e,i) (-k)^(e-i) S_i is computed
- * in place as the Pascal recurrence S_e -= k S_(e-1), len (len - 1) / 2 multiplies. Intermediate
- * values are sums of (d-k)^j d^(e-j), all below 2047^4 n, but a product k S may not be: uint64
- * wraps, and the final values are exact. */
-static void shift_line(mag_fit_t *fit, uint8_t ax, uint8_t o1, uint8_t o2, int16_t k)
-{
-    const uint8_t len = (uint8_t)(5u - o1 - o2);
-    uint8_t slot[5];
-    uint8_t ex[3];
-    ex[(ax + 1u) % 3u] = o1;
-    ex[(ax + 2u) % 3u] = o2;
-    for (uint8_t e = 0u; e < len; e++) {
-        ex[ax] = e;
-        slot[e] = (e == 0u && o1 == 0u && o2 == 0u) ? 0xFFu : mono_idx(ex[0], ex[1], ex[2]);
-    }
-    for (uint8_t j = 1u; j < len; j++) {
-        for (uint8_t e = (uint8_t)(len - 1u); e >= j; e--) {
-            const uint8_t lo = slot[e - 1u];
-            const uint64_t lower = (lo == 0xFFu) ? (uint64_t)fit->n : (uint64_t)fit->s[lo];
-            fit->s[slot[e]] = to_s64((uint64_t)fit->s[slot[e]] - mul_u64_s16(lower, k));
-        }
-    }
-}
-
-/* The 15 lines of an axis, l = 0..14, as (o1, o2) with o1 + o2 <= 4. */
-static void line_of(uint8_t l, uint8_t *o1, uint8_t *o2)
-{
-    uint8_t a = 0u;
-    while (l > (uint8_t)(4u - a)) {
-        l = (uint8_t)(l - (5u - a));
-        a++;
-    }
-    *o1 = a;
-    *o2 = l;
-}
-
-/* out = (at ? a^T : a) b */
-static void mat3_mul(const float a[3][3], const float b[3][3], float out[3][3], bool at)
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = 0u; j < 3u; j++) {
-            float acc = 0.0f;
-            for (uint8_t k = 0u; k < 3u; k++) {
-                acc += (at ? a[k][i] : a[i][k]) * b[k][j];
-            }
-            out[i][j] = acc;
-        }
-    }
-}
-
-static void mat3_vec(const float m[3][3], const float x[3], float out[3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        out[i] = m[i][0] * x[0] + m[i][1] * x[1] + m[i][2] * x[2];
-    }
-}
-
-/* out = V diag(sq) V^T */
-static void sym_from_eig(const float v[3][3], const float sq[3], float out[3][3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = i; j < 3u; j++) {
-            float w = 0.0f;
-            for (uint8_t k = 0u; k < 3u; k++) {
-                w += v[i][k] * sq[k] * v[j][k];
-            }
-            out[i][j] = w;
-            out[j][i] = w;
-        }
-    }
-}
-
-/* One Jacobi rotation zeroing a[p][q]; v (eigenvectors as columns) is updated if not NULL.
- * @return true if a rotation was applied. */
-static bool jacobi_rotate(float a[3][3], float v[3][3], uint8_t p, uint8_t q)
-{
-    const float apq = a[p][q];
-    if (absf(apq) <= JACOBI_EPS * (absf(a[p][p]) + absf(a[q][q]))) {
-        a[p][q] = 0.0f;
-        a[q][p] = 0.0f;
-        return false;
-    }
-    const float tau = (a[q][q] - a[p][p]) / (2.0f * apq);
-    float t;
-    if (absf(tau) > 1e6f) {
-        t = 0.5f / tau;
-    } else {
-        t = 1.0f / (absf(tau) + (float)sqrtf(1.0f + tau * tau));
-        if (tau < 0.0f) {
-            t = -t;
-        }
-    }
-    const float c = 1.0f / (float)sqrtf(1.0f + t * t);
-    const float s = t * c;
-    a[p][p] -= t * apq;
-    a[q][q] += t * apq;
-    a[p][q] = 0.0f;
-    a[q][p] = 0.0f;
-    const uint8_t r = (uint8_t)(3u - p - q);
-    const float arp = a[r][p];
-    const float arq = a[r][q];
-    a[r][p] = c * arp - s * arq;
-    a[p][r] = a[r][p];
-    a[r][q] = s * arp + c * arq;
-    a[q][r] = a[r][q];
-    if (v != NULL) {
-        for (uint8_t i = 0u; i < 3u; i++) {
-            const float vip = v[i][p];
-            const float viq = v[i][q];
-            v[i][p] = c * vip - s * viq;
-            v[i][q] = s * vip + c * viq;
-        }
-    }
-    return true;
-}
-
-/* Cyclic Jacobi order: pairs (0,1) (0,2) (1,2). */
-static uint8_t jacobi_p(uint8_t i)
-{
-    return (i == 2u) ? 1u : 0u;
-}
-
-static uint8_t jacobi_q(uint8_t i)
-{
-    return (i == 0u) ? 1u : 2u;
-}
-
-/* One Jacobi step of the solver on sv->u.e.a; @return true when converged or out of sweeps. */
-static bool jacobi_step(mag_fit_solver_t *sv, float v[3][3])
-{
-    if (jacobi_rotate(sv->u.e.a, v, jacobi_p(sv->idx), jacobi_q(sv->idx))) {
-        sv->sweep |= 0x80u; /* this sweep rotated */
-    }
-    sv->idx++;
-    if (sv->idx < 3u) {
-        return false;
-    }
-    sv->idx = 0u;
-    const bool rotated = (sv->sweep & 0x80u) != 0u;
-    sv->sweep = (uint8_t)((sv->sweep & 0x7Fu) + 1u);
-    return !rotated || sv->sweep >= JACOBI_MAX_SWEEPS;
-}
-
-static void set_identity(float v[3][3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = 0u; j < 3u; j++) {
-            v[i][j] = (i == j) ? 1.0f : 0.0f;
-        }
-    }
-}
-
-static void finish(mag_fit_solver_t *sv, mag_fit_status_t st)
+static NOINLINE mag_fit_status_t finish(mag_fit_solver_t *sv, mag_fit_status_t st)
 {
     sv->status = st;
     sv->phase = PH_DONE;
     sv->fit->solving = 0u;
+    return st;
 }
 
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg)
 {
-    memset(sv, 0, sizeof *sv);
+    memset(sv, 0, sizeof *sv); /* phase PH_SHIFT, axis 0 (status is read only when done) */
     sv->fit = fit;
     sv->cfg = *cfg;
-    sv->status = MAG_FIT_BUSY;
-    sv->phase = PH_SHIFT;
     fit->solving = 1u;
-    sv->res.n = fit->n;
-    sv->res.coverage_pct = mag_fit_coverage_pct(fit);
-    if (fit->n < cfg->min_samples || fit->n < 9u) {
-        finish(sv, MAG_FIT_ERR_SAMPLES);
-        return;
-    }
-    if (sv->res.coverage_pct < cfg->min_coverage_pct) {
-        finish(sv, MAG_FIT_ERR_COVERAGE);
-        return;
-    }
+    const uint32_t n = fit->n;
+    sv->res.n = n;
+    const uint8_t cov = mag_fit_coverage_pct(fit);
+    sv->res.coverage_pct = cov;
+    uint16_t range = 0u;
     for (uint8_t i = 0u; i < 3u; i++) {
         /* k = floor((min + max) / 2) - ref. Every sample is within 2047 of ref, so max - min <=
          * 4094 and max - mid, mid - min <= 2047: the shifted sums keep the same bound. */
-        const int32_t sum = (int32_t)fit->min[i] + (int32_t)fit->max[i];
-        const int32_t mid = (sum >= 0) ? (sum / 2) : -((1 - sum) / 2);
-        sv->k[i] = (int16_t)(mid - (int32_t)fit->ref[i]);
+        const uint16_t r = (uint16_t)(fit->max[i] - fit->min[i]);
+        sv->u.sh.k[i] = (int16_t)((fit->min[i] - fit->ref[i]) + (int16_t)(r >> 1));
+        range = (r > range) ? r : range;
     }
+    mag_fit_status_t st = MAG_FIT_BUSY;
+    if (n < cfg->min_samples || n < 9u) {
+        st = MAG_FIT_ERR_SAMPLES;
+    } else if (cov < cfg->min_coverage_pct) {
+        st = MAG_FIT_ERR_COVERAGE;
+    } else if (range < 2u) {
+        st = MAG_FIT_ERR_ILL;
+    }
+    if (st != MAG_FIT_BUSY) {
+        (void)finish(sv, st);
+        return;
+    }
+    const float sc = 0.5f * (float)range;
+    sv->s = sc;
+    float inv = 1.0f / (float)n;
+    for (uint8_t d = 0u; d < 5u; d++) {
+        sv->inv[d] = inv;
+        inv /= sc;
+    }
+    sv->u.sh.m = MAG_FIT_NSUM - 1u;
+    sv->u.sh.j = 1u;
+}
+
+/* Shift step: up to SHIFT_OPS multiply-subtracts. Pass j of axis ax updates, for every monomial
+ * with exponent e >= j on ax, S_e -= k S_(e-1), visiting the slots from 33 down to 0 so that the
+ * lower neighbour is still of the previous pass. After the 4 passes of an axis its sums are
+ * sum_i C(e,i) (-k)^(e-i) S_i: those of d - k, exactly (intermediate products k S may exceed
+ * int64, uint64 wraps, the final values are below 2047^4 n). @return true when done. */
+static bool shift_step(mag_fit_solver_t *sv)
+{
+    mag_fit_t *fit = sv->fit;
+    const uint64_t n = fit->n;
+    for (uint8_t ops = 0u; ops < SHIFT_OPS;) {
+        const uint8_t ax = sv->u.sh.ax;
+        if (ax == 3u) {
+            return true;
+        }
+        const int16_t k = sv->u.sh.k[ax];
+        const uint8_t m = sv->u.sh.m;
+        const uint8_t lo = PGM_READ_U8(&LOWER[ax][m]);
+        if (k != 0 && lo != LOW_NONE && (lo >> 6) >= sv->u.sh.j - 1u) {
+            const uint8_t sl = (uint8_t)(lo & 63u);
+            const void *src = (sl == LOW_COUNT) ? (const void *)&n : (const void *)&fit->s[sl];
+            mul_sub((uint8_t *)&fit->s[m], (const uint8_t *)src, k);
+            ops++;
+        }
+        if (m != 0u && k != 0) {
+            sv->u.sh.m = (uint8_t)(m - 1u);
+        } else {
+            sv->u.sh.m = MAG_FIT_NSUM - 1u;
+            if (++sv->u.sh.j == 5u || k == 0) {
+                sv->u.sh.j = 1u;
+                fit->ref[ax] = (int16_t)(fit->ref[ax] + k);
+                sv->u.sh.ax = (uint8_t)(ax + 1u);
+            }
+        }
+    }
+    return false;
 }
 
 mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
@@ -481,285 +467,187 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
     if (sv == NULL || sv->fit == NULL) {
         return MAG_FIT_ERR_STATE;
     }
-    if (sv->phase == PH_DONE) {
+    const uint8_t ph = sv->phase;
+    if (ph == PH_DONE) {
         return sv->status;
     }
-    mag_fit_t *fit = sv->fit;
+    mag_fit_result_t *res = &sv->res;
+    float *l = sv->u.l;
     float(*a)[3] = sv->u.e.a;
-    switch (sv->phase) {
-    case PH_SHIFT: {
-        /* Whole lines of one axis until the step holds SHIFT_OPS multiplies (idx = axis). */
-        uint8_t ops = 0u;
-        while (sv->idx < 3u) {
-            const uint8_t ax = sv->idx;
-            uint8_t o1;
-            uint8_t o2;
-            line_of(sv->line, &o1, &o2);
-            const uint8_t len = (uint8_t)(5u - o1 - o2);
-            const uint8_t cost = (uint8_t)((len * (len - 1u)) >> 1);
-            if (ops != 0u && (uint8_t)(ops + cost) > SHIFT_OPS) {
-                break;
-            }
-            if (sv->k[ax] != 0) {
-                shift_line(fit, ax, o1, o2, sv->k[ax]);
-                ops = (uint8_t)(ops + cost);
-            }
-            if (++sv->line == 15u) {
-                sv->line = 0u;
-                fit->ref[ax] = (int16_t)(fit->ref[ax] + sv->k[ax]);
-                sv->idx++;
-            }
-        }
-        if (sv->idx == 3u) {
-            sv->idx = 0u;
-            sv->phase = PH_SCALE;
-        }
+    float(*g)[3] = sv->u.e.g;
+    float(*h)[3] = sv->u.e.h;
+    float *p = &l[L_P];
+    const uint8_t idx = sv->idx;
+    bool adv = true;
+    uint8_t count = 1u;
+    switch (ph) {
+    case PH_SHIFT:
+        adv = shift_step(sv);
         break;
-    }
-    case PH_SCALE: {
-        int16_t range = 0;
-        for (uint8_t i = 0u; i < 3u; i++) {
-            const int16_t r = (int16_t)(fit->max[i] - fit->min[i]);
-            if (r > range) {
-                range = r;
-            }
-        }
-        if (range < 2) {
-            finish(sv, MAG_FIT_ERR_ILL);
-            break;
-        }
-        sv->s = 0.5f * (float)range;
-        const float inv_s = 1.0f / sv->s;
-        sv->inv[0] = 1.0f / (float)fit->n;
-        for (uint8_t d = 1u; d < 5u; d++) {
-            sv->inv[d] = sv->inv[d - 1u] * inv_s;
-        }
-        sv->phase = PH_BUILD;
-        break;
-    }
-    case PH_BUILD: {
-        /* Row r of M = mean(phi phi^T) and v_r = mean(phi_r) (into p). */
-        const uint8_t r = sv->idx;
-        float *row = &sv->u.l[(r * (r + 1u)) >> 1];
-        for (uint8_t c = 0u; c <= r; c++) {
-            row[c] = moment(sv, r, c);
-        }
-        sv->p[r] = moment(sv, r, PHI_ONE);
-        if (++sv->idx == 9u) {
-            sv->idx = 0u;
-            sv->phase = PH_CHOL;
-        }
-        break;
-    }
     case PH_CHOL: {
         /* Left-looking column j; the diagonal slot keeps 1 / L_jj for the substitutions. The
          * pivot over the original diagonal is the share of M_jj that the earlier columns do not
-         * explain: tiny means collinear regressors (degenerate data). */
-        const uint8_t j = sv->idx;
-        float *l = sv->u.l;
-        const float *lj = &l[(j * (j + 1u)) >> 1];
-        float dsum = lj[j];
-        for (uint8_t k = 0u; k < j; k++) {
-            dsum -= lj[k] * lj[k];
-        }
-        if (!(dsum > CHOL_MIN_PIVOT * lj[j]) || !is_finite(dsum)) {
-            finish(sv, MAG_FIT_ERR_ILL);
-            break;
-        }
-        const float inv = 1.0f / (float)sqrtf(dsum);
-        l[((j * (j + 1u)) >> 1) + j] = inv;
-        for (uint8_t i = (uint8_t)(j + 1u); i < 9u; i++) {
-            float *li = &l[(i * (i + 1u)) >> 1];
-            float t = li[j];
-            for (uint8_t k = 0u; k < j; k++) {
-                t -= li[k] * lj[k];
+         * explain: tiny (or NaN) means collinear regressors (degenerate data). Column 9 is the
+         * forward substitution, and its pivot the residual. The moments of column j are read
+         * from the sums here: nothing else needs them. */
+        const uint8_t j = idx;
+        uint8_t t = TRI(j);
+        const float *lj = &l[t];
+        float *li = &l[t + j];
+        float inv = 1.0f;
+        for (uint8_t i = j; i < 10u; i++) {
+            const float mij = moment(sv, (uint8_t)(t + j));
+            float x = mij - dot(li - j, lj, j, 1u, 1u);
+            if (i == j && j < 9u) {
+                if (!(x > CHOL_MIN_PIVOT * mij)) {
+                    return finish(sv, MAG_FIT_ERR_ILL);
+                }
+                inv = 1.0f / (float)sqrtf(x);
+                x = 1.0f;
             }
-            li[j] = t * inv;
+            *li = x * inv;
+            li += i + 1u;
+            t = (uint8_t)(t + i + 1u);
         }
-        if (++sv->idx == 9u) {
-            sv->idx = 0u;
-            sv->phase = PH_FWD;
-        }
-        break;
-    }
-    case PH_FWD: {
-        const float *l = sv->u.l;
-        for (uint8_t i = 0u; i < 9u; i++) {
-            const float *li = &l[(i * (i + 1u)) >> 1];
-            float t = sv->p[i];
-            for (uint8_t k = 0u; k < i; k++) {
-                t -= li[k] * sv->p[k];
-            }
-            sv->p[i] = t * li[i];
-        }
-        sv->phase = PH_BACK;
+        count = 10u;
         break;
     }
     case PH_BACK: {
-        const float *l = sv->u.l;
-        for (uint8_t i = 9u; i-- > 0u;) {
-            float t = sv->p[i];
-            for (uint8_t k = (uint8_t)(i + 1u); k < 9u; k++) {
-                t -= l[((k * (k + 1u)) >> 1) + i] * sv->p[k];
+        /* Row i = 8 - idx of L^T p = w, p over w (row 9), column by column. */
+        const uint8_t i = (uint8_t)(8u - idx);
+        const float *li = &l[TRI(i)];
+        const float x = p[i] * li[i];
+        p[i] = x;
+        float *pk = p;
+        for (uint8_t k = i; k != 0u; k--) {
+            *pk++ -= *li++ * x;
+        }
+        if (i == 0u) {
+            /* a b c d e f g h i from the unknowns a b c 2d 2e 2f 2g 2h 2i; then A (rows 0..2 of
+             * l are free now) and b = (g h i) = p + 6. */
+            for (uint8_t k = 3u; k < 9u; k++) {
+                p[k] *= 0.5f;
             }
-            sv->p[i] = t * l[((i * (i + 1u)) >> 1) + i];
-        }
-        sv->e2 = 1.0f;
-        sv->phase = PH_RESID;
-        break;
-    }
-    case PH_RESID: {
-        /* e2 = p^T M p - 2 p^T v + 1, M and v rebuilt from the sums: row r adds
-         * p_r (p_r M_rr + 2 sum_{c<r} p_c M_rc - 2 v_r). */
-        const uint8_t r = sv->idx;
-        float t = sv->p[r] * moment(sv, r, r);
-        for (uint8_t c = 0u; c < r; c++) {
-            t += 2.0f * sv->p[c] * moment(sv, r, c);
-        }
-        t -= 2.0f * moment(sv, r, PHI_ONE);
-        sv->e2 += sv->p[r] * t;
-        if (++sv->idx == 9u) {
-            /* A from the unknowns a b c 2d 2e 2f (the union's l is free now). */
-            static const uint8_t AIDX[3][3] PROGMEM = { { 0u, 3u, 4u }, { 3u, 1u, 5u },
-                                                        { 4u, 5u, 2u } };
-            for (uint8_t i = 0u; i < 3u; i++) {
-                for (uint8_t k = 0u; k < 3u; k++) {
-                    const uint8_t q = PGM_READ_U8(&AIDX[i][k]);
-                    a[i][k] = (q < 3u) ? sv->p[q] : 0.5f * sv->p[q];
+            float *ar = &a[0][0];
+            for (uint8_t r = 0u; r < 3u; r++) {
+                for (uint8_t c = 0u; c < 3u; c++) {
+                    *ar++ = p[(r == c) ? r : 2u + r + c];
                 }
             }
-            set_identity(sv->u.e.v);
-            sv->idx = 0u;
-            sv->sweep = 0u;
-            sv->phase = PH_EIG_A;
         }
+        count = 9u;
         break;
     }
-    case PH_EIG_A:
-        if (jacobi_step(sv, sv->u.e.v)) {
-            sv->phase = PH_CENTRE;
-        }
-        break;
     case PH_CENTRE: {
-        /* A = V diag(lambda) V^T; c' = -A^-1 b; gamma = 1 + b^T A^-1 b (>= 1 when A > 0). */
-        float(*v)[3] = sv->u.e.v;
-        float y[3];
-        float gamma = 1.0f;
-        for (uint8_t i = 0u; i < 3u; i++) {
-            const float lam = a[i][i];
-            if (!(lam > 0.0f) || !is_finite(lam)) {
-                finish(sv, MAG_FIT_ERR_NOT_ELLIPSOID);
-                return sv->status;
-            }
-            float bt = 0.0f;
-            for (uint8_t k = 0u; k < 3u; k++) {
-                bt += v[k][i] * sv->p[6u + k];
-            }
-            bt *= 0.5f;
-            y[i] = bt / lam;
-            gamma += bt * y[i];
+        /* A > 0 by its leading minors a_00, adj_22 and det (Sylvester). y = A^-1 b = adj b / det:
+         * c' = -y, gamma = 1 + b^T y (>= 1). */
+        const float d = adj3((const float(*)[3])a, g);
+        if (!(a[0][0] > 0.0f && g[2][2] > 0.0f && d > 0.0f)) {
+            return finish(sv, MAG_FIT_ERR_NOT_ELLIPSOID);
         }
-        float c[3];
-        mat3_vec((const float(*)[3])v, y, c);
+        float gamma = 1.0f;
+        const int16_t *ref = sv->fit->ref;
+        float *c = res->centre;
         for (uint8_t i = 0u; i < 3u; i++) {
-            sv->res.centre[i] = (float)fit->ref[i] - sv->s * c[i];
+            const float y = dot(g[i], &p[6], 3u, 1u, 1u) / d;
+            gamma += p[6u + i] * y;
+            *c++ = (float)*ref++ - sv->s * y;
         }
         sv->u.e.gamma = gamma;
-        sv->phase = PH_ROOTS;
+        sv->u.e.d = d;
         break;
     }
-    case PH_ROOTS: {
+    case PH_SCALE: {
+        /* A' = A / gamma; k = det(A')^(-1/3) = R'^2. The square root starts from Y = k A'
+         * (det 1, into res.w) and Z = I; then W' = R' A'^(1/2) = Y^(1/2). */
         const float gamma = sv->u.e.gamma;
-        float prod = 1.0f;
-        for (uint8_t i = 0u; i < 3u; i++) {
-            sv->u.e.sq[i] = (float)sqrtf(a[i][i] / gamma);
-            prod *= sv->u.e.sq[i];
+        const float det = sv->u.e.d / (gamma * gamma * gamma);
+        if (!(det >= FLT_MIN && det <= FLT_MAX)) { /* A' numerically singular: no cube root */
+            return finish(sv, MAG_FIT_ERR_ILL);
         }
-        /* R' = det(A')^(-1/6) = (prod sqrt(lambda'))^(-1/3). */
-        const float rn = 1.0f / (float)cbrtf(prod);
-        sv->res.field = sv->s * rn;
-        sv->res.residual_pct = 50.0f * (float)sqrtf((sv->e2 > 0.0f) ? sv->e2 : 0.0f) / gamma;
-        for (uint8_t i = 0u; i < 3u; i++) {
-            sv->u.e.sq[i] *= rn;
+        const float k = inv_cbrt(det);
+        const float f = k / gamma;
+        const float *ar = &a[0][0];
+        float *wr = &sv->res.w[0][0];
+        for (uint8_t i = 0u; i < 9u; i++) {
+            *wr++ = f * *ar++;
         }
-        sv->phase = PH_SOFT;
+        set_identity(sv->u.e.z);
+        res->field = sv->s * (float)sqrtf(k);
+        /* e2 >= 0 up to rounding */
+        res->residual_pct = 50.0f * (float)sqrtf((float)fabsf(l[L_E2])) / gamma;
         break;
     }
-    case PH_SOFT:
-        sym_from_eig((const float(*)[3])sv->u.e.v, sv->u.e.sq, sv->res.w);
-        sv->phase = PH_COV;
+    case PH_SQRT:
+        /* Denman-Beavers: Y <- (Y + Z^-1) / 2, Z <- (Z + Y^-1) / 2; Y -> A^(1/2), Z -> A^(-1/2).
+         * Even steps invert, odd steps average (all matrices symmetric). */
+        if ((idx & 1u) == 0u) {
+            sv->u.e.dy = adj3((const float(*)[3])sv->res.w, g);
+            sv->u.e.dz = adj3((const float(*)[3])sv->u.e.z, h);
+        } else {
+            mix(sv->u.e.z, (const float(*)[3])g, 0.5f / sv->u.e.dy);
+            mix(sv->res.w, (const float(*)[3])h, 0.5f / sv->u.e.dz);
+        }
+        count = 2u * SQRT_ITER;
         break;
     case PH_COV: {
-        /* Covariance of the normalised coordinates into a (lambda is consumed). */
-        float mu[3];
+        /* Covariance C of the normalised coordinates into h: the moments of x_i x_j and of x_i
+         * (entries TRI(6 + i) + 6 + j and TRI(9) + 6 + i of the moment matrix). */
+        float *mu = sv->u.e.mu;
         for (uint8_t i = 0u; i < 3u; i++) {
-            mu[i] = moment(sv, (uint8_t)(6u + i), PHI_ONE);
+            mu[i] = moment(sv, (uint8_t)(TRI(9u) + 6u + i));
         }
+        const uint8_t *ci = COV_IDX;
+        float *cr = &h[0][0];
         for (uint8_t i = 0u; i < 3u; i++) {
-            for (uint8_t j = i; j < 3u; j++) {
-                const float c = moment(sv, (uint8_t)(6u + i), (uint8_t)(6u + j)) - mu[i] * mu[j];
-                a[i][j] = c;
-                a[j][i] = c;
-            }
-        }
-        sv->phase = PH_COV_MUL1;
-        break;
-    }
-    case PH_COV_MUL1:
-        /* Cov(u) = S Cov(x') S with S = A'^(1/2) = W' / R'; R' is restored in PH_GATES. */
-        mat3_mul((const float(*)[3])sv->res.w, (const float(*)[3])a, sv->u.e.g, false);
-        sv->phase = PH_COV_MUL2;
-        break;
-    case PH_COV_MUL2:
-        mat3_mul((const float(*)[3])sv->u.e.g, (const float(*)[3])sv->res.w, a, false);
-        sv->idx = 0u;
-        sv->sweep = 0u;
-        sv->phase = PH_EIG_B;
-        break;
-    case PH_EIG_B:
-        if (jacobi_step(sv, NULL)) {
-            sv->phase = PH_GATES;
-        }
-        break;
-    case PH_GATES: {
-        float lmin = a[0][0];
-        for (uint8_t i = 1u; i < 3u; i++) {
-            if (a[i][i] < lmin) {
-                lmin = a[i][i];
-            }
-        }
-        const float rn = sv->res.field / sv->s;
-        float spread = 300.0f * lmin / (rn * rn);
-        spread = (spread > 100.0f) ? 100.0f : ((spread > 0.0f) ? spread : 0.0f);
-        sv->res.spread_pct = (uint8_t)(spread + 0.5f);
-        bool finite = is_finite(sv->res.field) && is_finite(sv->res.residual_pct) &&
-                      is_finite(spread);
-        for (uint8_t i = 0u; i < 3u; i++) {
-            finite = finite && is_finite(sv->res.centre[i]);
             for (uint8_t j = 0u; j < 3u; j++) {
-                finite = finite && is_finite(sv->res.w[i][j]);
+                *cr++ = moment(sv, PGM_READ_U8(ci++)) - mu[i] * mu[j];
             }
         }
-        const float field = sv->res.field * sv->cfg.field_scale;
-        if (!finite) {
-            finish(sv, MAG_FIT_ERR_ILL);
-        } else if (sv->res.spread_pct < sv->cfg.min_spread_pct) {
-            finish(sv, MAG_FIT_ERR_COVERAGE);
-        } else if (!(sv->res.residual_pct <= sv->cfg.max_residual_pct)) {
-            finish(sv, MAG_FIT_ERR_RESIDUAL);
-        } else if (sv->cfg.field_gate &&
-                   !(field >= sv->cfg.min_field && field <= sv->cfg.max_field)) {
-            finish(sv, MAG_FIT_ERR_FIELD);
-        } else {
-            finish(sv, MAG_FIT_OK);
+        sv->u.e.lam = 0.0f;
+        break;
+    }
+    case PH_COV_MUL:
+        /* The calibrated covariance Cov(u) = S C S, S = A'^(1/2), has the eigenvalues of
+         * C S^2 = C A / gamma: M = C A into g. */
+        mat3_mul((const float(*)[3])h, (const float(*)[3])a, g, 0u);
+        break;
+    case PH_LMIN: {
+        /* Newton on f(lambda) = det(M - lambda I), f' = -tr adj(M - lambda I), M's eigenvalues
+         * real and positive: convex and decreasing below the smallest, so monotone from 0. */
+        const float lam = sv->u.e.lam;
+        float(*b)[3] = sv->u.e.z;
+        memcpy(b, g, 9u * sizeof(float));
+        for (uint8_t i = 0u; i < 3u; i++) {
+            b[i][i] -= lam;
         }
+        const float f = adj3((const float(*)[3])b, h);
+        sv->u.e.lam = lam + f / (h[0][0] + h[1][1] + h[2][2]);
+        count = LMIN_ITER;
         break;
     }
-    default:
-        finish(sv, MAG_FIT_ERR_STATE);
-        break;
+    default: { /* PH_GATES. The figures are finite here: A > 0 and det A' normal were checked. */
+        const float spread = 300.0f * sv->u.e.lam / sv->u.e.gamma + 0.5f;
+        /* NaN (a line of data: tr adj = 0) gives 0 */
+        res->spread_pct = (spread > 1.0f) ? ((spread < 100.0f) ? (uint8_t)spread : 100u) : 0u;
+        const mag_fit_config_t *cfg = &sv->cfg;
+        const float field = res->field * cfg->field_scale;
+        mag_fit_status_t st = MAG_FIT_OK;
+        if (res->spread_pct < cfg->min_spread_pct) {
+            st = MAG_FIT_ERR_COVERAGE;
+        } else if (!(res->residual_pct <= cfg->max_residual_pct)) {
+            st = MAG_FIT_ERR_RESIDUAL;
+        } else if (cfg->field_gate && !(field >= cfg->min_field && field <= cfg->max_field)) {
+            st = MAG_FIT_ERR_FIELD;
+        }
+        return finish(sv, st);
     }
-    return sv->status;
+    }
+    if (adv && ++sv->idx >= count) {
+        sv->idx = 0u;
+        sv->phase = (uint8_t)(ph + 1u);
+    }
+    return MAG_FIT_BUSY;
 }
 
 const mag_fit_result_t *mag_fit_solve_result(const mag_fit_solver_t *sv)
@@ -772,6 +660,50 @@ const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv)
     return &sv->res;
 }
 
+/* -------------------------------------------------------------------------------- transform */
+
+bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out)
+{
+    /* A_y = T^-T A_x T^-1 = G^T G with G = W T^-1 / field. Its polar decomposition G = U P has
+     * P = A_y^(1/2), so W_y = field_y P = U^T X0 with X0 = field_y G = W T^-1 |det T|^(1/3)
+     * (det X0 = +-1, singular values about 1). U comes from the Newton polar iteration
+     * X <- (X + X^-T) / 2. */
+    float x[3][3];
+    float y[3][3];
+    if (!(in->field > 0.0f) || !(adj3(in->w, x) > 0.0f)) {
+        return false;
+    }
+    const float det = adj3(t, x);
+    const float ad = (float)fabsf(det);
+    if (!(ad > FLT_MIN && ad <= FLT_MAX)) {
+        return false;
+    }
+    const float cb = inv_cbrt(ad); /* |det T|^(-1/3) */
+    mat3_mul(in->w, (const float(*)[3])x, y, 0u);
+    const float f = 1.0f / (det * cb);
+    float *yr = &y[0][0];
+    for (uint8_t i = 0u; i < 9u; i++) {
+        *yr++ *= f;
+    }
+    memcpy(out->w, y, sizeof y); /* X0, kept for the end */
+    for (uint8_t it = 0u; it < SQRT_ITER; it++) {
+        mix(y, (const float(*)[3])x, 0.5f / adj3((const float(*)[3])y, x));
+    }
+    mat3_mul((const float(*)[3])y, (const float(*)[3])out->w, x, 1u);
+    memcpy(out->w, x, sizeof x);
+    mix(out->w, (const float(*)[3])x, 0.5f); /* (P + P^T) / 2: symmetric to the last bit */
+    for (uint8_t i = 0u; i < 3u; i++) {
+        out->centre[i] = dot(t[i], in->centre, 3u, 1u, 1u);
+    }
+    out->field = in->field / cb;
+    memcpy(&out->residual_pct, &in->residual_pct,
+           sizeof *in - offsetof(mag_fit_result_t, residual_pct));
+    return true;
+}
+
+/* ------------------------------------------------------------------------------ host only */
+
+#ifndef __AVR__
 mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
                                mag_fit_result_t *out)
 {
@@ -787,79 +719,14 @@ mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
     return st;
 }
 
-/* -------------------------------------------------------------------------------- transform */
-
-bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out)
-{
-    if (!(in->field > 0.0f) || !is_finite(in->field)) {
-        return false;
-    }
-    /* adj(T) (T^-1 = adj / det) from the cofactors; the cyclic indices carry the signs. */
-    float ti[3][3];
-    float tmax = 0.0f;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        const uint8_t i1 = (uint8_t)((i + 1u) % 3u);
-        const uint8_t i2 = (uint8_t)((i + 2u) % 3u);
-        for (uint8_t j = 0u; j < 3u; j++) {
-            const uint8_t j1 = (uint8_t)((j + 1u) % 3u);
-            const uint8_t j2 = (uint8_t)((j + 2u) % 3u);
-            ti[j][i] = t[i1][j1] * t[i2][j2] - t[i1][j2] * t[i2][j1];
-            tmax = (absf(t[i][j]) > tmax) ? absf(t[i][j]) : tmax;
-        }
-    }
-    const float det = t[0][0] * ti[0][0] + t[0][1] * ti[1][0] + t[0][2] * ti[2][0];
-    if (!is_finite(det) || !(absf(det) > 1e-6f * tmax * tmax * tmax)) {
-        return false;
-    }
-    /* A_y = T^-T A_x T^-1 with A_x = (W/R)^T (W/R): A_y = G^T G, G = (W/R) T^-1, symmetric
-     * positive definite by construction. */
-    float g[3][3];
-    float ay[3][3];
-    float v[3][3];
-    mat3_mul(in->w, (const float(*)[3])ti, g, false);
-    const float f = 1.0f / (in->field * det);
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = 0u; j < 3u; j++) {
-            g[i][j] *= f;
-        }
-    }
-    mat3_mul((const float(*)[3])g, (const float(*)[3])g, ay, true);
-    set_identity(v);
-    for (uint8_t sweep = 0u; sweep < JACOBI_MAX_SWEEPS; sweep++) {
-        bool rotated = false;
-        for (uint8_t r = 0u; r < 3u; r++) {
-            rotated = jacobi_rotate(ay, v, jacobi_p(r), jacobi_q(r)) || rotated;
-        }
-        if (!rotated) {
-            break;
-        }
-    }
-    float sq[3];
-    float prod = 1.0f;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        if (!(ay[i][i] > 0.0f) || !is_finite(ay[i][i])) {
-            return false;
-        }
-        sq[i] = (float)sqrtf(ay[i][i]);
-        prod *= sq[i];
-    }
-    const float ry = 1.0f / (float)cbrtf(prod);
-    for (uint8_t i = 0u; i < 3u; i++) {
-        sq[i] *= ry;
-    }
-    mag_fit_result_t r = *in;
-    mat3_vec(t, in->centre, r.centre);
-    sym_from_eig((const float(*)[3])v, sq, r.w);
-    r.field = ry;
-    *out = r;
-    return true;
-}
-
 void mag_fit_apply(const mag_fit_result_t *r, const float m[3], float out[3])
 {
     float d[3];
     for (uint8_t i = 0u; i < 3u; i++) {
         d[i] = m[i] - r->centre[i];
     }
-    mat3_vec(r->w, d, out);
+    for (uint8_t i = 0u; i < 3u; i++) {
+        out[i] = dot(r->w[i], d, 3u, 1u, 1u);
+    }
 }
+#endif

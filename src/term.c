@@ -63,7 +63,6 @@ void term_i32(int32_t v)
 
 void term_fixed(float v, uint8_t decimals)
 {
-    static const uint32_t POW10[] = { 1u, 10u, 100u, 1000u, 10000u };
     if (v != v) {
         term_puts_P(PSTR("nan"));
         return;
@@ -71,29 +70,28 @@ void term_fixed(float v, uint8_t decimals)
     if (decimals > 4u) {
         decimals = 4u;
     }
-    if (v > 1.0e7f) {
-        v = 1.0e7f;
-    } else if (v < -1.0e7f) {
-        v = -1.0e7f;
+    float mag = (v < 0.0f) ? -v : v;
+    if (mag > 1.0e7f) {
+        mag = 1.0e7f;
     }
-    const uint32_t scale = POW10[decimals];
-    const float mag = (v < 0.0f) ? -v : v;
-    /* mag <= 1e7 and scale <= 1e4: the product fits in float's range; split to keep precision */
-    const uint32_t whole = (uint32_t)mag;
-    uint32_t frac = (uint32_t)((mag - (float)whole) * (float)scale + 0.5f);
-    uint32_t ip = whole;
-    if (frac >= scale) {
-        frac -= scale;
-        ip++;
+    uint32_t scale = 1u;
+    for (uint8_t i = 0u; i < decimals; i++) {
+        scale *= 10u;
     }
-    if (v < 0.0f && (ip != 0u || frac != 0u)) {
+    /* keep mag * scale inside uint32 (big values print with fewer decimals than asked) */
+    while (scale > 1u && mag * (float)scale > 4.0e9f) {
+        scale /= 10u;
+        decimals--;
+    }
+    const uint32_t n = (uint32_t)(mag * (float)scale + 0.5f);
+    if (v < 0.0f && n != 0u) {
         term_putc('-');
     }
-    term_u32(ip);
+    term_u32(n / scale);
     if (decimals > 0u) {
         term_putc('.');
         for (uint32_t d = scale / 10u; d > 0u; d /= 10u) {
-            term_putc((char)('0' + (uint8_t)((frac / d) % 10u)));
+            term_putc((char)('0' + (uint8_t)((n / d) % 10u)));
         }
     }
 }

@@ -196,6 +196,133 @@ static void test_app_cal_show_and_clear(void)
     CHECK(strncmp(out, "! bad-argument", 14) == 0);
 }
 
+/* CRC-16/MODBUS written out independently of the firmware's (check value 0x4B37) */
+static uint16_t modbus_crc(const uint8_t *d, int n)
+{
+    uint16_t crc = 0xFFFF;
+    for (int i = 0; i < n; i++) {
+        crc ^= d[i];
+        for (int b = 0; b < 8; b++) {
+            crc = (crc & 1) ? (uint16_t)((crc >> 1) ^ 0xA001) : (uint16_t)(crc >> 1);
+        }
+    }
+    return crc;
+}
+
+static void make_packet(uint8_t pkt[68], const float v[16])
+{
+    pkt[0] = 117;
+    pkt[1] = 84;
+    memcpy(&pkt[2], v, 64);
+    const uint16_t crc = modbus_crc(pkt, 66);
+    pkt[66] = (uint8_t)(crc & 0xFF);
+    pkt[67] = (uint8_t)(crc >> 8);
+}
+
+static void type_bytes(const uint8_t *b, int n)
+{
+    for (int i = 0; i < n; i++) {
+        app_feed_byte(&app, b[i]);
+    }
+}
+
+static const float MC_VALUES[16] = { 0, 0, 0, 0, 0, 0, 12.5f, -30.25f, 8.0f, 47.5f,
+                                     1.02f, 0.97f, 1.01f, 0.03f, -0.02f, 0.01f };
+
+static void test_app_motioncal_packet_is_stored_and_echoed(void)
+{
+    uint8_t pkt[68];
+    CHECK_EQ_INT(modbus_crc((const uint8_t *)"123456789", 9), 0x4B37);
+    setup(IMU_MPU9250, true);
+    make_packet(pkt, MC_VALUES);
+    /* inside a line: the packet's bytes are taken out, the line around it still runs */
+    type("in");
+    type_bytes(pkt, 68);
+    type("fo\r");
+    CHECK(strstr(out, "Cal1:0,0,0,0,0,0,12.5000,-30.2500,8.0000,47.5000\r\n") != NULL);
+    CHECK(strstr(out, "Cal2:1.0200,0.0300,-0.0200,0.0300,0.9700,0.0100,-0.0200,0.0100,"
+                      "1.0100\r\n") != NULL);
+    CHECK(strstr(out, "@cal mag done source=motioncal\r\n") != NULL);
+    CHECK(strstr(out, "= info ") != NULL && strstr(out, " cal=loaded ") != NULL);
+    reboot();
+    type("cal show\n");
+    CHECK(strstr(out, "= cal mag offset=12.500,-30.250,8.000 matrix=1.0200,0.0300,-0.0200,") !=
+          NULL);
+}
+
+static void test_app_motioncal_bad_crc_is_refused(void)
+{
+    uint8_t pkt[68];
+    setup(IMU_MPU9250, true);
+    make_packet(pkt, MC_VALUES);
+    pkt[30] ^= 0x01;
+    type_bytes(pkt, 68);
+    CHECK_STR(out, "! bad-packet bad CRC: ignored\r\n");
+    clear();
+    type("cal show\n");
+    CHECK(strstr(out, "= cal status=none") != NULL);
+    CHECK(strstr(out, "= cal mag offset=0.000,0.000,0.000 ") != NULL);
+    /* a packet that stops arriving is refused after its time-out */
+    clear();
+    type_bytes(pkt, 20);
+    app_tick(&app, 50u);
+    CHECK_STR(out, "");
+    app_tick(&app, 500u);
+    CHECK_STR(out, "! bad-packet packet cut short: ignored\r\n");
+    /* and a lone 117 ('u') is just text */
+    clear();
+    type("u\r");
+    CHECK(strncmp(out, "! unknown-command", 17) == 0);
+}
+
+static void test_app_cal_mag_set_by_hand(void)
+{
+    setup(IMU_MPU9250, true);
+    type("cal mag set offset 10 -20.5 3\n");
+    CHECK_STR(out, "= cal mag offset 10.0000,-20.5000,3.0000\r\n");
+    clear();
+    type("cal mag set row2 0.01 0.98 -0.02\n");
+    CHECK_STR(out, "= cal mag row2 0.0100,0.9800,-0.0200\r\n");
+    clear();
+    type("cal mag set row3 0 0 9\n");  /* no real soft iron: refused, nothing stored */
+    CHECK(strncmp(out, "! bad-argument", 14) == 0);
+    clear();
+    type("cal mag set col1 1 2 3\n");
+    CHECK(strncmp(out, "! bad-argument", 14) == 0);
+    reboot();
+    type("cal show\n");
+    CHECK(strstr(out, "= cal mag offset=10.000,-20.500,3.000 matrix=1.0000,0.0000,0.0000,"
+                      "0.0100,0.9800,-0.0200,0.0000,0.0000,1.0000 ") != NULL);
+}
+
+static void test_app_cal_commands_check_the_board(void)
+{
+    setup(IMU_MPU6500, false);
+    type("cal mag\n");
+    CHECK(strncmp(out, "! no-mag", 8) == 0);
+    clear();
+    type("cal all\n");
+    CHECK(strncmp(out, "! no-mag", 8) == 0);
+    setup(IMU_NONE, false);
+    type("cal gyro\n");
+    CHECK(strncmp(out, "! no-imu", 8) == 0);
+    setup(IMU_MPU9250, true);
+    type("cal abort\n");
+    CHECK(strncmp(out, "! bad-argument", 14) == 0);
+    clear();
+    type("cal gyro\n");
+    CHECK(strstr(out, "@cal gyro start") != NULL);
+    clear();
+    type("cal accel\n");
+    CHECK(strncmp(out, "! busy", 6) == 0);
+    clear();
+    type("cal clear\n");
+    CHECK(strncmp(out, "! busy", 6) == 0);
+    clear();
+    type("cal abort\n");
+    CHECK_STR(out, "@cal gyro failed reason=aborted\r\n");
+}
+
 static void test_app_line_too_long_is_discarded_whole(void)
 {
     setup(IMU_MPU9250, true);
@@ -206,7 +333,7 @@ static void test_app_line_too_long_is_discarded_whole(void)
     line[65] = '\n';
     line[66] = '\0';
     type(line);
-    CHECK_STR(out, "! line-too-long at most 63 characters; nothing was run\r\n");
+    CHECK_STR(out, "! line-too-long max 63 characters: ignored\r\n");
     clear();
     type("info\n");
     CHECK(strstr(out, "rate=10") != NULL);
@@ -244,7 +371,7 @@ static void feed_flat_sample(void)
     raw.mag[1] = 1334;
     raw.mag[2] = 2668;
     raw.mag_new = true;
-    app_on_sample(&app, &raw);
+    app_on_sample(&app, &raw, 0u);
 }
 
 static void test_app_streams_at_the_set_rate(void)
@@ -315,8 +442,9 @@ static void test_cmd_parse_numbers_strictly(void)
     int32_t n = 0;
     CHECK(cmd_parse_float("12.5", -100.0f, 100.0f, &v) && v == 12.5f);
     CHECK(cmd_parse_float("-.5", -100.0f, 100.0f, &v) && v == -0.5f);
-    CHECK(cmd_parse_float("1e1", -100.0f, 100.0f, &v) && v == 10.0f);
-    CHECK(!cmd_parse_float("1e99", -100.0f, 100.0f, &v));
+    CHECK(!cmd_parse_float("1e1", -100.0f, 100.0f, &v));   /* no exponents */
+    CHECK(!cmd_parse_float("1.2.3", -100.0f, 100.0f, &v));
+    CHECK(cmd_parse_float("0.000001", -1.0f, 1.0f, &v) && v > 0.0f && v < 2e-6f);
     CHECK(!cmd_parse_float("-", -100.0f, 100.0f, &v));
     CHECK(!cmd_parse_float(".", -100.0f, 100.0f, &v));
     CHECK(!cmd_parse_float("1x", -100.0f, 100.0f, &v));
@@ -338,6 +466,10 @@ int main(void)
     RUN(test_app_decl_accepts_range_and_confirms);
     RUN(test_app_decl_is_stored_and_survives_reset);
     RUN(test_app_cal_show_and_clear);
+    RUN(test_app_motioncal_packet_is_stored_and_echoed);
+    RUN(test_app_motioncal_bad_crc_is_refused);
+    RUN(test_app_cal_mag_set_by_hand);
+    RUN(test_app_cal_commands_check_the_board);
     RUN(test_app_line_too_long_is_discarded_whole);
     RUN(test_app_no_imu_refuses_streams_but_answers);
     RUN(test_app_streams_at_the_set_rate);

@@ -109,7 +109,7 @@ static void test_display_boot_screen_names_detected_sensors(void)
     CHECK(shows(0, 40, "CAL invalid"));
     show_boot(IMU_NONE, false, CAL_NONE);
     CHECK(shows(0, 16, "IMU none"));
-    CHECK(shows(0, 54, "no IMU: check wiring"));
+    CHECK(shows(0, 54, "check wiring"));
 }
 
 static void test_display_sends_pages_of_at_most_129_bytes(void)

@@ -648,7 +648,15 @@ static void test_mag_fit_transform_to_body_frame_keeps_calibrated_magnitudes(voi
     CHECK(worst < 1e-5);
 
     const float sing[3][3] = { { 1.0f, 0.0f, 0.0f }, { 2.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 1.0f } };
+    const mag_fit_result_t kept = b;
     CHECK(!mag_fit_transform(&r, sing, &b));
+    mag_fit_result_t bad = r;
+    memset(bad.w, 0, sizeof bad.w);  /* det W = 0: not a fit */
+    CHECK(!mag_fit_transform(&bad, t1, &b));
+    bad = r;
+    bad.field = 0.0f;
+    CHECK(!mag_fit_transform(&bad, t1, &b));
+    CHECK(memcmp(&b, &kept, sizeof b) == 0);  /* refusals leave out untouched */
 }
 
 static void test_mag_fit_minmax_reports_axis_midpoints_and_scales(void)

@@ -4,7 +4,7 @@
 set -eu
 case "${1:-sim}" in
     build) pkgs="gcc-avr avr-libc binutils-avr libsimavr-dev make gcc" ;;
-    sim)   pkgs="gcc-avr avr-libc binutils-avr make gcc simavr libsimavr-dev libsimavrparts1 libpng-dev libelf1 python3" ;;
+    sim)   pkgs="gcc-avr avr-libc binutils-avr make gcc simavr libsimavr-dev libsimavrparts1 libpng-dev libelf1 python3 python3-numpy python3-matplotlib" ;;
     fuzz)  pkgs="clang" ;;
     *) echo "deps.sh: unknown set '$1'" >&2; exit 2 ;;
 esac

@@ -19,13 +19,21 @@ for t in test/scripts/test_*.sh; do
 done >> "$out/host.txt" 2>&1
 cat "$out/host.txt"
 
-# Scenario tests run two at a time; each prints one PASS/FAIL line (details on failure).
-ls sim/tests/*.scn 2>/dev/null | xargs -r -P 2 -I{} sh -c '
-    name=$(basename {} .scn)
+# Scenario tests run two at a time; each prints one PASS/FAIL line (details on failure). A
+# scenario whose first line is "# seeds: a b c" runs once per seed (--seed overrides its board).
+for f in sim/tests/*.scn; do
+    seeds=$(sed -n '1s/^# seeds: *//p' "$f")
+    if [ -z "$seeds" ]; then echo "$f -"; else for s in $seeds; do echo "$f $s"; done; fi
+done | xargs -r -P 2 -L 1 sh -c '
+    f=$0; seed=$1
+    name=$(basename "$f" .scn); [ "$seed" = "-" ] || name="$name.seed$seed"
+    opt=""; [ "$seed" = "-" ] || opt="--seed $seed"
     log="'"$out"'/sim_$name.log"
-    if ! timeout 600 "'"$sim"'" --quiet --scenario {} --eeprom "'"$out"'/$name.eeprom" "'"$elf"'" > "$log" 2>&1; then
+    if ! timeout 900 "'"$sim"'" --quiet --scenario "$f" $opt --eeprom "'"$out"'/$name.eeprom" \
+        "'"$elf"'" > "$log" 2>&1; then
         grep -q "^FAIL " "$log" || echo "FAIL $name: simulator exited abnormally" >> "$log"
     fi
+    [ "$seed" = "-" ] || sed -i "s/^\(PASS\|FAIL\) $(basename "$f")/\1 $name/" "$log"
     grep -q "^PASS \|^FAIL " "$log" || echo "FAIL $name: no result line" >> "$log"
 '
 for l in "$out"/sim_*.log; do [ -f "$l" ] && cat "$l"; done > "$out/sim.txt"
