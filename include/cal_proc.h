@@ -36,7 +36,7 @@ typedef enum {
 
 /** Statistics of one block. */
 typedef struct {
-    float g_sum[3];
+    float g_sum[3];           /* g_sum, g_sq, a_sum, a_sq: in this order (block_add) */
     float g_sq[3];
     float a_sum[3];
     float a_sq[3];
@@ -49,6 +49,7 @@ typedef struct {
 
 typedef struct {
     calp_sensor_t sensor;
+    calp_sensor_t next;        /**< a chain's next procedure, begun with the next sample */
     bool chain;                /**< `cal all`: gyro, then accel, then mag */
     uint32_t start_ms;
     calp_block_t blk;
@@ -93,8 +94,14 @@ void calp_start(calp_t *p, calp_sensor_t sensor, bool chain, const uint8_t asa[3
 /** @brief Stop a running procedure: `@cal <sensor> failed reason=aborted`. */
 void calp_abort(calp_t *p);
 
-/** @brief True while a procedure runs. */
+/** @brief True while a procedure runs (or a chain waits for its next one). */
 bool calp_is_running(const calp_t *p);
+
+/**
+ * @brief The work area when no procedure uses it (between the procedures of a chain, or idle),
+ * else NULL: at least 300 bytes, aligned for floats.
+ */
+void *calp_scratch(calp_t *p);
 
 /**
  * @brief One accelerometer + gyro sample, uncalibrated, body frame (m/s^2, deg/s).

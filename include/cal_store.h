@@ -40,11 +40,25 @@ typedef enum {
  */
 cal_store_status_t cal_store_load(const nvm_if_t *nvm, calib_t *out);
 
+/** Room for one record, aligned so that its values can be read in place. */
+typedef union {
+    uint8_t b[CAL_STORE_RECORD_LEN + 1u];
+    float align;
+} cal_store_buf_t;
+
 /**
  * @brief Store @p c as the newest record (nothing is written if it equals the newest one).
  * @return STATUS_OK, or STATUS_ARG when @p c is not plausible (nothing written).
  */
 status_t cal_store_save(const nvm_if_t *nvm, const calib_t *c) WARN_UNUSED;
+
+/**
+ * @brief cal_store_save() working in the caller's @p scratch instead of the stack (the
+ * firmware lends it memory that is idle at that moment: its stack has no 124 bytes to spare
+ * on the deepest path).
+ */
+status_t cal_store_save_with(const nvm_if_t *nvm, const calib_t *c, cal_store_buf_t *scratch)
+    WARN_UNUSED;
 
 /** @brief Encode a record (pure; for tests and tools). */
 void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN]);

@@ -9,7 +9,8 @@
  * mag_fit_solve_step() until it stops returning MAG_FIT_BUSY (each step is bounded, so a sampler
  * keeps running between steps); then mag_fit_solve_result(). The result is calibrated =
  * W (m - centre) with W symmetric and det W = 1, so |calibrated| = field strength, in the units of
- * the input. mag_fit_transform() re-expresses it in another frame (body axes, uT).
+ * the input, or of the output frame given in the config (body axes, uT). On the host,
+ * mag_fit_transform() re-expresses a result in another frame.
  *
  * Everything works in the sensor's own frame and counts: on the board the AK8963 16-bit counts
  * before the ASA adjustment. Accumulation is exact integer arithmetic; the solve is float.
@@ -66,10 +67,17 @@ typedef struct {
     uint8_t min_spread_pct; /**< refuse below this direction spread (see mag_fit_result_t) */
     bool field_gate;        /**< check min_field <= field * field_scale <= max_field */
     float max_residual_pct; /**< refuse above this residual (see mag_fit_result_t) */
-    float field_scale;      /**< output units per count, geometric mean over the axes: with
-                                 y = T m, cbrt(|det T|) (0.15 uT x the ASA factors on the board) */
+    float field_scale;      /**< output units per result unit, for the field gate: without a
+                                 frame but output y = T m, cbrt(|det T|); 1 with a frame */
     float min_field;        /**< output units */
     float max_field;        /**< output units */
+    const float (*frame)[3]; /**< NULL: the result in the sensor frame and counts. Else the 3 x 3
+                                  T of the output frame y = T m (units per count times the
+                                  sensor-to-body signed permutation): the solve gives centre,
+                                  w and field in it directly, as mag_fit_transform() would
+                                  (spread, coverage and residual do not depend on the frame).
+                                  The field is then in output units already: leave field_scale
+                                  at 1. Read by mag_fit_solve_begin() only (copied). */
 } mag_fit_config_t;
 
 /** A fit: calibrated = w (m - centre), |calibrated| ~= field. */
@@ -86,7 +94,7 @@ typedef struct {
     uint32_t n;           /**< samples used */
 } mag_fit_result_t;
 
-/** Work area of a solve (caller-allocated; 334 bytes on the AVR; needed only while solving).
+/** Work area of a solve (caller-allocated; 336 bytes on the AVR; needed only while solving).
  * Treat as opaque. */
 typedef struct {
     mag_fit_t *fit;
@@ -109,14 +117,16 @@ typedef struct {
                             squared algebraic residual */
         struct {
             float a[3][3]; /**< A (over l[0..44]: the solution and the residual stay) */
-            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w), then scratch */
+            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
+                                frame T from the begin to the frame change), then scratch */
             float g[3][3]; /**< adjugate, then the covariance product */
             float h[3][3]; /**< adjugate, covariance */
-            float mu[3];   /**< mean of the normalised coordinates */
+            float mu[3];   /**< centre in the sensor frame (frame change), then mean of the
+                                normalised coordinates */
             float gamma;   /**< 1 + c'^T A c' */
             float d;       /**< det A */
             float dy;      /**< det Y */
-            float dz;      /**< det Z */
+            float dz;      /**< det T (frame change), then det Z */
             float lam;     /**< smallest eigenvalue, Newton iterate */
         } e;
     } u;
@@ -168,7 +178,7 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
 
 /**
  * @brief Run one bounded step of the solve: at most 13,000 AVR cycles (0.81 ms) measured in
- * simavr; a whole solve is about 63 steps and 500,000 cycles (31 ms).
+ * simavr; a whole solve is about 65 steps and 525,000 cycles (33 ms), the frame change included.
  * @return MAG_FIT_BUSY while more steps are needed, then the final status (repeated if called
  * again).
  */
@@ -184,6 +194,18 @@ const mag_fit_result_t *mag_fit_solve_result(const mag_fit_solver_t *sv);
  */
 const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv);
 
+#ifndef __AVR__
+/* Host and tests only (the AVR build leaves them out: mag_fit_solve() needs a whole
+ * mag_fit_solver_t on the stack; the firmware passes its frame to the solve instead of
+ * calling mag_fit_transform()). */
+
+/** @brief Begin, step until done, copy the result. */
+mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
+                               mag_fit_result_t *out);
+
+/** @brief Apply a fit: out = w (m - centre). */
+void mag_fit_apply(const mag_fit_result_t *r, const float m[3], float out[3]);
+
 /**
  * @brief Re-express a fit in the frame y = T x (e.g. T = diagonal units per count times the
  * sensor-to-body signed permutation): centre_y = T centre, A_y = T^-T A_x T^-1 with
@@ -195,17 +217,6 @@ const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv);
  * (field not positive, det W not positive).
  */
 bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out);
-
-#ifndef __AVR__
-/* Host and tests only (the AVR build leaves them out: mag_fit_solve() needs a whole
- * mag_fit_solver_t on the stack). */
-
-/** @brief Begin, step until done, copy the result. */
-mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
-                               mag_fit_result_t *out);
-
-/** @brief Apply a fit: out = w (m - centre). */
-void mag_fit_apply(const mag_fit_result_t *r, const float m[3], float out[3]);
 #endif
 
 #endif /* MAG_FIT_H */

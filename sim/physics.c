@@ -44,7 +44,8 @@ typedef struct track {
     double a, b, c;        /* yaw, pitch, roll rates along the path, per unit of tau */
     double ph[3];          /* roll, pitch, yaw at tau = 0 (rad) */
     quat_t q_off;          /* q0 E(0)^-1 */
-    size_t nknots;
+    size_t nknots;         /* knots computed so far (on demand, as time goes on) */
+    size_t cap;
     double *knot;          /* tau(t0 + k TRACK_KNOT_NS) */
     struct track *next;
 } track_t;
@@ -65,7 +66,7 @@ typedef struct {
     phys_frame_t lin_frame;
     double field_ned_ut[3];
     double temp_c;
-    const track_t *track;  /* tumble: rate and orientation from the track while moving */
+    track_t *track;        /* tumble: rate and orientation from the track (its knots grow) */
 } seg_t;
 
 struct physics {
@@ -287,7 +288,9 @@ static double track_advance(const track_t *tr, double tau, uint64_t dt_ns)
     return tau;
 }
 
-static double track_tau(const track_t *tr, uint64_t t_ns)
+/* tau at t_ns (clamped to the track); knots are added up to the one before t_ns, so memory
+ * follows the simulated time, not the requested duration */
+static double track_tau(track_t *tr, uint64_t t_ns)
 {
     if (t_ns <= tr->t0) {
         return tr->knot[0];
@@ -296,10 +299,21 @@ static double track_tau(const track_t *tr, uint64_t t_ns)
         t_ns = tr->t_end;
     }
     uint64_t rel = t_ns - tr->t0;
-    size_t k = (size_t)(rel / TRACK_KNOT_NS);
-    if (k >= tr->nknots) {
-        k = tr->nknots - 1;
+    size_t want = (size_t)(rel / TRACK_KNOT_NS);
+    while (tr->nknots <= want) {
+        if (tr->nknots == tr->cap) {
+            size_t cap = tr->cap * 2;
+            double *g = realloc(tr->knot, cap * sizeof(*g));
+            if (g == NULL) {
+                break;  /* out of memory: integrate from the last knot (slow, still right) */
+            }
+            tr->knot = g;
+            tr->cap = cap;
+        }
+        tr->knot[tr->nknots] = track_advance(tr, tr->knot[tr->nknots - 1], TRACK_KNOT_NS);
+        tr->nknots++;
     }
+    size_t k = want < tr->nknots ? want : tr->nknots - 1;
     return track_advance(tr, tr->knot[k], rel - (uint64_t)k * TRACK_KNOT_NS);
 }
 
@@ -310,12 +324,12 @@ static quat_t track_path(const track_t *tr, double tau)
                                (tr->a * tau + tr->ph[2]) * RAD2DEG);
 }
 
-static quat_t track_orientation(const track_t *tr, uint64_t t_ns)
+static quat_t track_orientation(track_t *tr, uint64_t t_ns)
 {
     return quat_normalize(quat_mul(tr->q_off, track_path(tr, track_tau(tr, t_ns))));
 }
 
-static void track_rate(const track_t *tr, uint64_t t_ns, double w[3])
+static void track_rate(track_t *tr, uint64_t t_ns, double w[3])
 {
     track_path_rate(tr, track_tau(tr, t_ns), w);
     const double k = tr->rate_rad / sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
@@ -354,16 +368,14 @@ static track_t *track_new(uint64_t t0, uint64_t t_end, quat_t q0, double rate_dp
         tr->ph[i] = track_uniform(&st, -M_PI, M_PI);
     }
     tr->q_off = quat_mul(q0, quat_conj(track_path(tr, 0.0)));
-    tr->nknots = (size_t)((t_end - t0) / TRACK_KNOT_NS) + 1;
-    tr->knot = malloc(tr->nknots * sizeof(*tr->knot));
+    tr->cap = 256;
+    tr->knot = malloc(tr->cap * sizeof(*tr->knot));
     if (tr->knot == NULL) {
         free(tr);
         return NULL;
     }
     tr->knot[0] = 0.0;
-    for (size_t k = 1; k < tr->nknots; k++) {
-        tr->knot[k] = track_advance(tr, tr->knot[k - 1], TRACK_KNOT_NS);
-    }
+    tr->nknots = 1;
     return tr;
 }
 
@@ -390,14 +402,14 @@ static const seg_t *seg_find(const physics_t *p, uint64_t t_ns)
 
 static quat_t seg_orientation(const seg_t *s, uint64_t t_ns)
 {
+    if (s->track != NULL) {
+        return track_orientation(s->track, t_ns);  /* also after its end: held there */
+    }
     if (t_ns <= s->t0 || s->t_end <= s->t0) {
         return s->q0;
     }
     if (t_ns >= s->t_end && s->snap) {
         return s->q_target;
-    }
-    if (s->track != NULL) {
-        return track_orientation(s->track, t_ns);
     }
     uint64_t t = t_ns < s->t_end ? t_ns : s->t_end;
     double dt = (double)(t - s->t0) / NS_PER_S;
@@ -563,8 +575,6 @@ int physics_tumble(physics_t *p, uint64_t t_ns, double dur_s, double rate_dps, u
     p->tracks = tr;
     s->track = tr;
     s->t_end = t_end;
-    s->snap = true;
-    s->q_target = track_orientation(tr, t_end);
     return 0;
 }
 

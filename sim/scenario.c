@@ -515,8 +515,8 @@ static int parse_tumble(step_t *st, cursor_t *c, int line, char *err, size_t el)
     char w[64];
     st->v[0] = SCN_TUMBLE_RATE_DPS;
     st->n = 1;
-    if (!num_word(c, &st->secs) || st->secs < 0.0) {
-        set_err(err, el, line, "%s", usage);
+    if (!num_word(c, &st->secs) || st->secs < 0.0 || st->secs > 1e6) {
+        set_err(err, el, line, "%s (0..1e6 s)", usage);
         return -1;
     }
     while (word(c, w, sizeof(w))) {

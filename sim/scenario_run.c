@@ -85,7 +85,7 @@ typedef struct {
     } loop[MAX_LOOP_DEPTH];
     int depth;
     int fail_line;
-    char fail[768];
+    char fail[1024];
 } exec_t;
 
 static int exec_fail(exec_t *x, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -433,7 +433,7 @@ static int exec_check_angles(exec_t *x, const step_t *st, uint64_t t0)
                x->ang_sum[0] / n, sqrt(x->ang_sq[0] / n), x->ang_worst[0],
                x->ang_sum[1] / n, sqrt(x->ang_sq[1] / n), x->ang_worst[1],
                x->ang_sum[2] / n, sqrt(x->ang_sq[2] / n), x->ang_worst[2]);
-    char why[440] = "";
+    char why[600] = "";
     size_t used = 0;
     for (int i = 0; i < 3 && used < sizeof(why); i++) {
         if (st->tol[i] >= 0.0 && !(x->ang_worst[i] <= st->tol[i])) {
@@ -517,9 +517,9 @@ static int exec_check_truth(exec_t *x, const step_t *st, uint64_t t0)
     if (rc != EXEC_OK) {
         return rc;
     }
-    char why[440] = "";
+    char why[900] = "";
     size_t used = 0;
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < 3 && used < sizeof(why); k++) {
         if (st->tol[k] < 0.0) {
             continue;
         }
@@ -548,7 +548,7 @@ static int exec_check_truth(exec_t *x, const step_t *st, uint64_t t0)
                 axes[na] = '\0';
             }
         }
-        if (na != 0 && used < sizeof(why)) {
+        if (na != 0) {
             used += (size_t)snprintf(why + used, sizeof(why) - used,
                                      "%s%s error %.4f,%.4f,%.4f %s exceeds %g in %s (measured "
                                      "%.4f,%.4f,%.4f, truth %.4f,%.4f,%.4f)",
@@ -556,9 +556,6 @@ static int exec_check_truth(exec_t *x, const step_t *st, uint64_t t0)
                                      err[2], k_truth_units[k], st->tol[k], axes,
                                      x->truth_meas[k][0], x->truth_meas[k][1],
                                      x->truth_meas[k][2], truth[0], truth[1], truth[2]);
-        }
-        if (used >= sizeof(why)) {
-            break;
         }
     }
     if (used != 0) {

@@ -182,10 +182,23 @@ static void cmd_rate(app_t *app, uint8_t argc, char **argv)
     term_eol();
 }
 
+/* Commands that store something wait for a running calibration: `! busy`. */
+static bool busy(app_t *app)
+{
+    if (calp_is_running(&app->calp)) {
+        error_line(PSTR("busy"), PSTR("calibrating (cal abort stops it)"));
+        return true;
+    }
+    return false;
+}
+
 /* Store a new calibration record and put it in force; false (and a message) if refused. */
 static NOINLINE bool save(app_t *app, const calib_t *next)
 {
-    if (cal_store_save(app->nvm, next) != STATUS_OK) {
+    /* the calibration work area is idle whenever something is saved: calibrating refuses the
+     * other commands, and a finished procedure hands its area over before the next begins */
+    cal_store_buf_t *scratch = (cal_store_buf_t *)calp_scratch(&app->calp);
+    if (scratch == 0 || cal_store_save_with(app->nvm, next, scratch) != STATUS_OK) {
         bad_argument(PSTR("implausible value: not stored"));
         return false;
     }
@@ -283,8 +296,7 @@ static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
         }
         return;
     }
-    if (calp_is_running(&app->calp)) {
-        error_line(PSTR("busy"), PSTR("calibrating (cal abort stops it)"));
+    if (busy(app)) {
         return;
     }
     for (uint8_t i = 0u; argc == 2u && i < 4u; i++) {
@@ -324,6 +336,9 @@ static NOINLINE void cmd_decl(app_t *app, uint8_t argc, char **argv)
     float deg = 0.0f;
     if (argc != 2u || !cmd_parse_float(argv[1], -180.0f, 180.0f, &deg)) {
         bad_argument(PSTR("decl -180..180"));
+        return;
+    }
+    if (busy(app)) {
         return;
     }
     calib_t next = app->calib;
@@ -443,6 +458,9 @@ static float heading_of(const app_t *app, const float *mag, float roll, float pi
  * calibration, echoed back as MotionCal expects (Cal1: 10 values, Cal2: the 3x3 matrix). */
 static NOINLINE void motioncal_apply(app_t *app)
 {
+    if (busy(app)) {
+        return;
+    }
     const float *v = app->mc.v;
     static const uint8_t SOFT[9] PROGMEM = { 4u, 7u, 8u, 7u, 5u, 9u, 8u, 9u, 6u };
     calib_t next = app->calib;
@@ -482,6 +500,26 @@ void app_feed_byte(app_t *app, uint8_t byte)
         motioncal_apply(app);
     } else if (ev == MOTIONCAL_BAD) {
         error_line(PSTR("bad-packet"), PSTR("bad CRC: ignored"));
+    }
+}
+
+/* Add a calibrated sample to the sums of the record period. */
+static NOINLINE void rec_add(app_t *app, bool mag_ok)
+{
+    /* One pointer walk over accel, gyro (and field): avr-gcc 5.4 with -flto miscompiled the
+     * indexed form of this loop (it used r31 as a scratch while Z held a live address). */
+    const float *src[3] = { app->accel_mps2, app->gyro_dps, app->mag_ut };
+    float *dst = app->rec;
+    const uint8_t parts = mag_ok ? 3u : 2u;
+    for (uint8_t k = 0u; k < parts; k++) {
+        const float *s = src[k];
+        for (uint8_t i = 0u; i < 3u; i++) {
+            *dst++ += *s++;
+        }
+    }
+    app->rec_n++;
+    if (mag_ok) {
+        app->rec_mag_n++;
     }
 }
 
@@ -525,17 +563,7 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
             app->mag_uncal_ut[i] = 0.0f;
         }
     }
-    for (uint8_t i = 0u; i < 3u; i++) {
-        app->rec[i] += app->accel_mps2[i];
-        app->rec[3u + i] += app->gyro_dps[i];
-        if (mag_ok) {
-            app->rec[6u + i] += app->mag_ut[i];
-        }
-    }
-    app->rec_n++;
-    if (mag_ok) {
-        app->rec_mag_n++;
-    }
+    rec_add(app, mag_ok);
     app->have_sample = true;
     if (!app->gyr_started) {
         if (dev->has_mag && !app->have_mag) {

@@ -89,7 +89,12 @@ void calp_init(calp_t *p)
 
 bool calp_is_running(const calp_t *p)
 {
-    return p->sensor != CALP_IDLE;
+    return p->sensor != CALP_IDLE || p->next != CALP_IDLE;
+}
+
+void *calp_scratch(calp_t *p)
+{
+    return (p->sensor == CALP_IDLE) ? (void *)&p->u : 0;
 }
 
 static void remaining_faces(uint8_t done)
@@ -152,12 +157,16 @@ static calp_event_t fail(calp_t *p, const char *reason_P)
     term_puts_P(reason_P);
     term_eol();
     p->sensor = CALP_IDLE;
+    p->next = CALP_IDLE;
     p->chain = false;
     return CALP_FAILED;
 }
 
 void calp_abort(calp_t *p)
 {
+    if (p->sensor == CALP_IDLE && p->next != CALP_IDLE) {
+        p->sensor = p->next;  /* a chain between two procedures: the next one is the aborted */
+    }
     if (p->sensor != CALP_IDLE) {
         (void)fail(p, PSTR("aborted"));
     }
@@ -168,8 +177,11 @@ static calp_event_t finish(calp_t *p, uint32_t now_ms)
 {
     const calp_sensor_t s = p->sensor;
     p->sensor = CALP_IDLE;
+    /* the next procedure of a chain begins with the next sample: until then the work area is
+     * free for the caller's save (calp_scratch) */
+    (void)now_ms;
     if (p->chain && s != CALP_MAG) {
-        begin(p, (s == CALP_GYRO) ? CALP_ACCEL : CALP_MAG, now_ms);
+        p->next = (s == CALP_GYRO) ? CALP_ACCEL : CALP_MAG;
     } else {
         p->chain = false;
     }
@@ -439,13 +451,10 @@ static void mag_frame(const uint8_t asa[3], float t[3][3])
 static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t now_ms,
                                const calib_t *cal, calib_t *out)
 {
-    const mag_fit_result_t *fig = mag_fit_solve_figures(&p->u.mag.sv);
-    float t[3][3];
-    mag_fit_result_t body;
-    mag_frame(p->asa, t);
-    if (st == MAG_FIT_OK && !mag_fit_transform(mag_fit_solve_result(&p->u.mag.sv), t, &body)) {
-        st = MAG_FIT_ERR_ILL;
-    }
+    /* the solve ran in the body frame and uT (mag_poll's cfg.frame): on OK the figures are the
+     * result */
+    const mag_fit_result_t *body = mag_fit_solve_figures(&p->u.mag.sv);
+    const mag_fit_result_t *fig = body;
     if (st != MAG_FIT_OK) {
         term_puts_P(PSTR("# Fit refused: "));
         term_puts_P(st == MAG_FIT_ERR_COVERAGE ? PSTR("one-sided") :
@@ -462,23 +471,23 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t
     }
     *out = *cal;
     for (uint8_t i = 0u; i < 3u; i++) {
-        out->mag_offset_ut[i] = body.centre[i];
+        out->mag_offset_ut[i] = body->centre[i];
         for (uint8_t j = 0u; j < 3u; j++) {
-            out->mag_m[i][j] = body.w[i][j];
+            out->mag_m[i][j] = body->w[i][j];
         }
     }
-    out->mag_field_ut = body.field;
+    out->mag_field_ut = body->field;
     out->flags |= CALIB_HAS_MAG;
     event(CALP_MAG, PSTR("done offset="));
-    vec(body.centre, 3u, 2u);
+    vec(body->centre, 3u, 2u);
     term_puts_P(PSTR(" field="));
-    term_fixed(body.field, 2u);
+    term_fixed(body->field, 2u);
     term_puts_P(PSTR(" residual="));
-    term_fixed(body.residual_pct, 2u);
+    term_fixed(body->residual_pct, 2u);
     term_puts_P(PSTR(" coverage="));
-    term_u32(body.coverage_pct);
+    term_u32(body->coverage_pct);
     term_puts_P(PSTR(" samples="));
-    term_u32(body.n);
+    term_u32(body->n);
     term_eol();
     return finish(p, now_ms);
 }
@@ -493,11 +502,11 @@ static calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal, cal
     mag_fit_config_t cfg;
     mag_fit_config_default(&cfg);
     if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.fit) >= cfg.min_samples) {
+        /* the solve gives the result in the body frame and uT directly, so the field gate
+         * (15..100 uT) applies as it is: field_scale stays 1 */
         float t[3][3];
         mag_frame(p->asa, t);
-        /* gate the field in uT: units per count, mean over the axes (they differ only by the
-         * fuse-ROM adjustment, a few per cent; the gate is 15..100 uT) */
-        cfg.field_scale = (absf(t[0][1]) + absf(t[1][0]) + absf(t[2][2])) * (1.0f / 3.0f);
+        cfg.frame = (const float(*)[3])t;
         p->u.mag.solving = true;
         mag_fit_solve_begin(&p->u.mag.sv, &p->u.mag.fit, &cfg);
         return CALP_RUNNING;
@@ -518,32 +527,49 @@ static calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal, cal
 
 /* ------------------------------------------------------------------ feeding */
 
+/* sum[0..2] += v, sum[3..5] += v^2 (g_sum/g_sq and a_sum/a_sq are adjacent). A pointer walk:
+ * avr-gcc 5.4 with -flto miscompiled the indexed form of such loops (r31 taken as a scratch
+ * while Z still held a live address). */
+static NOINLINE void vec_add(float *sum, const float *v)
+{
+    for (uint8_t i = 0u; i < 3u; i++) {
+        *sum++ += *v++;
+    }
+}
+
+static NOINLINE void block_add(float *sum, const float *v)
+{
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float x = *v++;
+        sum[3] += x * x;
+        *sum++ += x;
+    }
+}
+
 calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32_t now_ms,
                        const calib_t *cal, calib_t *out)
 {
     if (p->sensor == CALP_IDLE) {
+        if (p->next != CALP_IDLE) {
+            begin(p, p->next, now_ms);
+            p->next = CALP_IDLE;
+        }
         return CALP_RUNNING;
     }
     if (p->sensor == CALP_MAG) {
         return mag_poll(p, now_ms, cal, out);
     }
     calp_block_t *b = &p->blk;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        b->g_sum[i] += gyr[i];
-        b->g_sq[i] += gyr[i] * gyr[i];
-        b->a_sum[i] += acc[i];
-        b->a_sq[i] += acc[i] * acc[i];
-    }
+    block_add(b->g_sum, gyr);
+    block_add(b->a_sum, acc);
     b->n++;
     if (now_ms - b->start_ms < CALP_BLOCK_MS || b->n < 10u) {
         return CALP_RUNNING;
     }
     const bool still = block_is_still(b);
     if (still) {
-        for (uint8_t i = 0u; i < 3u; i++) {
-            p->acc_sum[i] += b->a_sum[i];
-            p->gyr_sum[i] += b->g_sum[i];
-        }
+        vec_add(p->acc_sum, b->a_sum);
+        vec_add(p->gyr_sum, b->g_sum);
         p->sum_n += b->n;
         p->still_blocks++;
     }

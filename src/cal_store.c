@@ -16,11 +16,7 @@
 #define OFF_FLAGS (OFF_VALUES + 4u * N_VALUES)   /* 120 */
 #define OFF_CRC (OFF_FLAGS + 1u)                  /* 121 */
 
-/* A record, 4-byte aligned so that its values can be read in place as a calib_t. */
-typedef union {
-    uint8_t b[CAL_STORE_RECORD_LEN + 1u];
-    float align;
-} record_buf_t;
+typedef cal_store_buf_t record_buf_t;
 
 /* The record holds calib_t's 29 floats in declaration order, which is their order in memory:
  * the struct starts with them and has no padding between members of one type. Checked here at
@@ -144,13 +140,18 @@ static bool slot_equals(const nvm_if_t *nvm, uint16_t base, const uint8_t *rec)
 
 status_t cal_store_save(const nvm_if_t *nvm, const calib_t *c)
 {
+    record_buf_t buf;
+    return cal_store_save_with(nvm, c, &buf);
+}
+
+status_t cal_store_save_with(const nvm_if_t *nvm, const calib_t *c, cal_store_buf_t *scratch)
+{
     if (!calib_is_plausible(c)) {
         return STATUS_ARG;
     }
     scan_t s;
-    record_buf_t buf;
-    uint8_t *rec = buf.b;
-    scan(nvm, &s, &buf, 0);
+    uint8_t *rec = scratch->b;
+    scan(nvm, &s, scratch, 0);
     uint8_t seq = 0u;
     uint8_t target = 0u;
     if (s.newest >= 0) {

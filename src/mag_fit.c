@@ -23,8 +23,10 @@
  *     Denman-Beavers iterations on R'^2 A' (each an adjugate and an average);
  *  5. direction spread: the smallest eigenvalue of the calibrated covariance by Newton on its
  *     characteristic polynomial (again adjugates), then the gates.
- * One adjugate routine serves these, the frame change of mag_fit_transform() (a polar
- * decomposition) and its matrix inverse. Only + - * / and sqrt are used, which are exact-rounded
+ * The frame change y = T m of the config (body axes, uT) comes between 4's centre and its
+ * square root: centre_y = T centre, A_y = T^-T A T^-1 (adjugate of T, two products).
+ * One adjugate routine serves these, the host's mag_fit_transform() (a polar decomposition)
+ * and its matrix inverse. Only + - * / and sqrt are used, which are exact-rounded
  * alike in avr-libc and on the host: both builds give the same bits.
  *
  * Residual: q(x) - 1 = gamma (rho^2 - 1) with rho = |A'^(1/2)(x - c)|, so from the moments
@@ -60,6 +62,7 @@ enum {
     PH_CHOL,      /* idx: column 0..9 of the moment matrix */
     PH_BACK,      /* idx: 0..8, row 8 - idx */
     PH_CENTRE,
+    PH_FRAME,     /* idx: 2 steps */
     PH_SCALE,
     PH_SQRT,      /* idx: 2 steps per Denman-Beavers iteration */
     PH_COV,
@@ -133,7 +136,7 @@ static const uint8_t LOWER[3][MAG_FIT_NSUM] PROGMEM = {
 };
 
 static const mag_fit_config_t CFG_DEFAULT PROGMEM = {
-    500u, 60u, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f
+    500u, 60u, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f, NULL
 };
 
 /* d -= x k (mod 2^64) on little-endian bytes: 8 byte steps, no 64 x 64 multiply. */
@@ -423,6 +426,12 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
     }
     sv->u.sh.m = MAG_FIT_NSUM - 1u;
     sv->u.sh.j = 1u;
+    /* the frame waits in res.w (unused until the frame change) */
+    if (cfg->frame != NULL) {
+        memcpy(sv->res.w, cfg->frame, sizeof sv->res.w);
+    } else {
+        set_identity(sv->res.w);
+    }
 }
 
 /* Shift step: up to SHIFT_OPS multiply-subtracts. Pass j of axis ax updates, for every monomial
@@ -557,9 +566,35 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         sv->u.e.d = d;
         break;
     }
+    case PH_FRAME: {
+        /* Into the output frame y = T m (T in res.w; I without a frame, exactly the same bits
+         * then): centre_y = T centre, A_y = T^-T A T^-1 into res.w, det A_y = det A / det^2 T.
+         * A stays for the spread: C A has the eigenvalues of C_y A_y = T C A T^-1. */
+        float(*w)[3] = res->w;
+        if (idx == 0u) {
+            sv->u.e.dz = adj3((const float(*)[3])w, g); /* g = det T T^-1 */
+            mat3_mul((const float(*)[3])a, (const float(*)[3])g, h, 0u);
+        } else {
+            float *mu = sv->u.e.mu;
+            memcpy(mu, res->centre, sizeof res->centre);
+            for (uint8_t i = 0u; i < 3u; i++) {
+                res->centre[i] = dot(w[i], mu, 3u, 1u, 1u);
+            }
+            mat3_mul((const float(*)[3])g, (const float(*)[3])h, w, 1u);
+            const float dz = sv->u.e.dz;
+            const float q = 1.0f / (dz * dz);
+            float *wr = &w[0][0];
+            for (uint8_t i = 0u; i < 9u; i++) {
+                *wr++ *= q;
+            }
+            sv->u.e.d *= q;
+        }
+        count = 2u;
+        break;
+    }
     case PH_SCALE: {
-        /* A' = A / gamma; k = det(A')^(-1/3) = R'^2. The square root starts from Y = k A'
-         * (det 1, into res.w) and Z = I; then W' = R' A'^(1/2) = Y^(1/2). */
+        /* A' = A_y / gamma; k = det(A')^(-1/3) = R'^2. The square root starts from Y = k A'
+         * (det 1, in res.w) and Z = I; then W' = R' A'^(1/2) = Y^(1/2). */
         const float gamma = sv->u.e.gamma;
         const float det = sv->u.e.d / (gamma * gamma * gamma);
         if (!(det >= FLT_MIN && det <= FLT_MAX)) { /* A' numerically singular: no cube root */
@@ -567,10 +602,9 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         }
         const float k = inv_cbrt(det);
         const float f = k / gamma;
-        const float *ar = &a[0][0];
         float *wr = &sv->res.w[0][0];
         for (uint8_t i = 0u; i < 9u; i++) {
-            *wr++ = f * *ar++;
+            *wr++ *= f;
         }
         set_identity(sv->u.e.z);
         res->field = sv->s * (float)sqrtf(k);
@@ -660,8 +694,9 @@ const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv)
     return &sv->res;
 }
 
-/* -------------------------------------------------------------------------------- transform */
+/* ------------------------------------------------------------------------------ host only */
 
+#ifndef __AVR__
 bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_result_t *out)
 {
     /* A_y = T^-T A_x T^-1 = G^T G with G = W T^-1 / field. Its polar decomposition G = U P has
@@ -701,9 +736,6 @@ bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_
     return true;
 }
 
-/* ------------------------------------------------------------------------------ host only */
-
-#ifndef __AVR__
 mag_fit_status_t mag_fit_solve(mag_fit_t *fit, const mag_fit_config_t *cfg,
                                mag_fit_result_t *out)
 {

@@ -319,6 +319,9 @@ static void test_app_cal_commands_check_the_board(void)
     type("cal clear\n");
     CHECK(strncmp(out, "! busy", 6) == 0);
     clear();
+    type("decl 3\n");  /* storing waits for the calibration */
+    CHECK(strncmp(out, "! busy", 6) == 0);
+    clear();
     type("cal abort\n");
     CHECK_STR(out, "@cal gyro failed reason=aborted\r\n");
 }

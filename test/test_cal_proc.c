@@ -288,7 +288,10 @@ static void test_calp_all_chains_gyro_accel_mag(void)
     CHECK(strstr(out, "@cal gyro start") != NULL);
     CHECK_EQ_INT(feed(5000u, acc, zero, 1.0), CALP_DONE);
     CHECK(calp_is_running(&p));
+    CHECK(calp_scratch(&p) != NULL);  /* between two procedures: the area is free for a save */
+    CHECK_EQ_INT(feed(1u, acc, zero, 1.0), CALP_RUNNING);
     CHECK(strstr(out, "@cal accel start") != NULL);
+    CHECK(calp_scratch(&p) == NULL);
     calp_abort(&p);
     CHECK(strstr(out, "@cal accel failed reason=aborted") != NULL);
     CHECK(!calp_is_running(&p));

@@ -659,6 +659,67 @@ static void test_mag_fit_transform_to_body_frame_keeps_calibrated_magnitudes(voi
     CHECK(memcmp(&b, &kept, sizeof b) == 0);  /* refusals leave out untouched */
 }
 
+static void check_frame_solve(const mag_fit_result_t *want, const mag_fit_result_t *got)
+{
+    const double f = (double)want->field;
+    CHECK_NEAR((double)got->field / f, 1.0, 1e-5);
+    for (int i = 0; i < 3; i++) {
+        CHECK_NEAR((double)got->centre[i] / f, (double)want->centre[i] / f, 1e-5);
+        for (int j = 0; j < 3; j++) {
+            CHECK_NEAR(got->w[i][j], want->w[i][j], 2e-5);
+        }
+    }
+    CHECK(got->residual_pct == want->residual_pct);
+    CHECK_EQ_INT(got->spread_pct, want->spread_pct);
+    CHECK_EQ_INT(got->coverage_pct, want->coverage_pct);
+    CHECK_EQ_INT(got->n, want->n);
+}
+
+static void test_mag_fit_solve_in_frame_equals_solve_then_transform(void)
+{
+    truth_t t;
+    truth_make(&t, 2.0);
+    rng_state = 73u;
+    make_samples(&t, 0, SYN_N, syn);
+    mag_fit_t fit;
+    mag_fit_result_t r;
+    mag_fit_result_t b;
+    mag_fit_result_t y;
+    mag_fit_config_t cfg = counts_config();
+    CHECK_EQ_INT(fit_samples(&fit, (const int16_t(*)[3])syn, SYN_N, 0, &cfg, &r), MAG_FIT_OK);
+
+    /* the identity frame is the no-frame path, to the bit */
+    const float id[3][3] = { { 1.0f, 0.0f, 0.0f }, { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f } };
+    cfg.frame = id;
+    CHECK_EQ_INT(fit_samples(&fit, (const int16_t(*)[3])syn, SYN_N, 0, &cfg, &y), MAG_FIT_OK);
+    CHECK(memcmp(&y, &r, sizeof y) == 0);
+
+    /* the board's: AK8963 to body (y, -x, z), d_i = (ASA_i + 128) 4912 / 32760 / 256 uT */
+    const uint8_t asa[3] = { 176u, 178u, 165u };
+    float d[3];
+    for (int i = 0; i < 3; i++) {
+        d[i] = ((float)asa[i] + 128.0f) * (4912.0f / 32760.0f / 256.0f);
+    }
+    const float t1[3][3] = { { 0.0f, d[1], 0.0f }, { -d[0], 0.0f, 0.0f }, { 0.0f, 0.0f, d[2] } };
+    CHECK(mag_fit_transform(&r, t1, &b));
+    cfg.frame = t1;
+    CHECK_EQ_INT(fit_samples(&fit, (const int16_t(*)[3])syn, SYN_N, 0, &cfg, &y), MAG_FIT_OK);
+    check_frame_solve(&b, &y);
+
+    /* a general frame: shear, mixed scales, negative determinant */
+    const float t2[3][3] = { { 0.3f, 0.05f, -0.02f }, { 0.01f, -0.2f, 0.04f },
+                             { -0.03f, 0.02f, 0.25f } };
+    CHECK(mag_fit_transform(&r, t2, &b));
+    cfg.frame = t2;
+    CHECK_EQ_INT(fit_samples(&fit, (const int16_t(*)[3])syn, SYN_N, 0, &cfg, &y), MAG_FIT_OK);
+    check_frame_solve(&b, &y);
+
+    /* a singular frame is refused */
+    const float sing[3][3] = { { 1.0f, 0.0f, 0.0f }, { 2.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 1.0f } };
+    cfg.frame = sing;
+    CHECK_EQ_INT(fit_samples(&fit, (const int16_t(*)[3])syn, SYN_N, 0, &cfg, &y), MAG_FIT_ERR_ILL);
+}
+
 static void test_mag_fit_minmax_reports_axis_midpoints_and_scales(void)
 {
     mag_fit_t fit;
@@ -1071,6 +1132,7 @@ int main(void)
     RUN(test_mag_fit_field_gate_uses_output_units);
     RUN(test_mag_fit_solve_runs_in_bounded_steps_and_refuses_samples_meanwhile);
     RUN(test_mag_fit_transform_to_body_frame_keeps_calibrated_magnitudes);
+    RUN(test_mag_fit_solve_in_frame_equals_solve_then_transform);
     RUN(test_mag_fit_minmax_reports_axis_midpoints_and_scales);
     RUN(test_mag_fit_dorveaux_filtered_log_matches_published_fit);
     RUN(test_mag_fit_dorveaux_noisy_log_matches_published_fit);
