@@ -9,6 +9,7 @@
 #include "status.h"
 #include "imu_units.h"
 #include "pgm.h"
+#include "profile.h"
 #include "term.h"
 
 /* avr-libc's fabsf is the double fabs (both 32-bit there): keep the types float */
@@ -424,7 +425,9 @@ void calp_feed_mag(calp_t *p, const int16_t counts[3])
     if (p->sensor != CALP_MAG || p->u.mag.solving) {
         return;
     }
+    PROFILE_MARK(PROFILE_MAG_ADD);
     (void)mag_fit_add(&p->u.mag.fit, counts);
+    PROFILE_MARK(PROFILE_MAG_ADD | PROFILE_END);
     const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
     const uint8_t tens = (uint8_t)(cov / 10u);
     if (tens > p->u.mag.reported) {
@@ -495,7 +498,9 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t
 static calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal, calib_t *out)
 {
     if (p->u.mag.solving) {
+        PROFILE_MARK(PROFILE_MAG_SOLVE);
         const mag_fit_status_t st = mag_fit_solve_step(&p->u.mag.sv);
+        PROFILE_MARK(PROFILE_MAG_SOLVE | PROFILE_END);
         return (st == MAG_FIT_BUSY) ? CALP_RUNNING : mag_result(p, st, now_ms, cal, out);
     }
     const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
