@@ -188,8 +188,22 @@ int main(void)
     term_puts_P(PSTR("# type 'help' for the commands"));
     term_eol();
 
+    uint16_t shown = 0u;  /* what the OLED shows: 0 = the boot screen */
     for (;;) {
         wdt_kick();
+        /* the OLED follows the calibration: redrawn only when its state changes (a frame
+         * takes ~23 ms of bus time) */
+        const calp_t *cp = &app.calp;
+        const uint16_t state = (cp->sensor == CALP_IDLE) ? 0u :
+            (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4));
+        if (state != shown) {
+            shown = state;
+            if (state == 0u) {
+                display_show_boot(&display, &imu, app.cal);
+            } else {
+                display_show_cal(&display, cp);
+            }
+        }
         int16_t c;
         while ((c = uart_getc()) >= 0) {
             app_feed_byte(&app, (uint8_t)c);

@@ -51,6 +51,7 @@ typedef struct {
     calp_sensor_t sensor;
     calp_sensor_t next;        /**< a chain's next procedure, begun with the next sample */
     bool chain;                /**< `cal all`: gyro, then accel, then mag */
+    uint8_t progress;          /**< for displays: faces taken (accel), coverage tens (mag) */
     uint32_t start_ms;
     calp_block_t blk;
     uint16_t still_blocks;     /**< consecutive still blocks */

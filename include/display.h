@@ -22,4 +22,7 @@ void display_init(display_t *d, const i2c_bus_t *bus);
 /** @brief Boot screen: firmware version and what was detected. */
 void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal);
 
+/** @brief Calibration screen: which procedure, what to do, what is left (faces, coverage). */
+void display_show_cal(display_t *d, const calp_t *p);
+
 #endif /* DISPLAY_H */

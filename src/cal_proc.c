@@ -120,6 +120,7 @@ static uint8_t popcount6(uint8_t v)
 static void begin(calp_t *p, calp_sensor_t s, uint32_t now_ms)
 {
     p->sensor = s;
+    p->progress = 0u;
     p->start_ms = now_ms;
     p->blk.have_prev = false;
     block_reset(&p->blk, now_ms);
@@ -397,6 +398,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
                 p->u.accel.mean[face][i] = f[i];
             }
             p->u.accel.done |= (uint8_t)(1u << face);
+            p->progress = p->u.accel.done;
             event(CALP_ACCEL, PSTR("face "));
             term_puts_P(calp_face_name_P((uint8_t)face));
             term_eol();
@@ -432,6 +434,7 @@ void calp_feed_mag(calp_t *p, const int16_t counts[3])
     const uint8_t tens = (uint8_t)(cov / 10u);
     if (tens > p->u.mag.reported) {
         p->u.mag.reported = tens;
+        p->progress = tens;
         event(CALP_MAG, PSTR("progress "));
         term_u32((uint32_t)tens * 10u);
         term_eol();
@@ -464,11 +467,8 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t
                     st == MAG_FIT_ERR_RESIDUAL ? PSTR("residual") :
                     st == MAG_FIT_ERR_FIELD ? PSTR("field") :
                     PSTR("no ellipsoid"));
-        term_puts_P(PSTR(", coverage "));
-        term_u32(fig->coverage_pct);
-        term_puts_P(PSTR(" %, residual "));
+        term_puts_P(PSTR(", residual % "));
         term_fixed(fig->residual_pct, 2u);
-        term_puts_P(PSTR(" %"));
         term_eol();
         return fail(p, st == MAG_FIT_ERR_COVERAGE ? PSTR("coverage") : PSTR("fit"));
     }

@@ -65,7 +65,36 @@ static void scene_boot(gfx_page_t *pg, const void *arg)
     }
 }
 
-void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal)
+static void scene_cal(gfx_page_t *pg, const void *arg)
+{
+    const calp_t *p = (const calp_t *)arg;
+    static const char TITLE[][10] PROGMEM = { "CAL GYRO", "CAL ACCEL", "CAL MAG" };
+    static const char HINT[][16] PROGMEM = { "keep still", "each face still", "tumble" };
+    const uint8_t s = (uint8_t)((uint8_t)(p->sensor - 1u) % 3u);
+    gfx_text_P(pg, 0, 0, TITLE[s], 1u);
+    gfx_text_P(pg, 0, 20, HINT[s], 1u);
+    if (p->sensor == CALP_ACCEL) {
+        uint8_t w = gfx_text_P(pg, 0, 36, PSTR("left"), 1u);
+        for (uint8_t f = 0u; f < 6u; f++) {
+            if ((p->progress & (1u << f)) == 0u) {
+                w = (uint8_t)(w + 6u);
+                w = (uint8_t)(w + gfx_text_P(pg, (int16_t)w, 36, calp_face_name_P(f), 1u));
+            }
+        }
+    } else if (p->sensor == CALP_MAG) {
+        /* coverage as a bar, 12 pixels per 10 % */
+        for (int16_t y = 36; y < 44; y++) {
+            gfx_hline(pg, 0, y, (int16_t)(p->progress * 12u), true);
+        }
+    }
+}
+
+NOINLINE void display_show_cal(display_t *d, const calp_t *p)
+{
+    display_draw(d, scene_cal, p);
+}
+
+NOINLINE void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal)
 {
     const boot_info_t info = { imu, cal };
     display_draw(d, scene_boot, &info);
