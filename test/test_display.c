@@ -132,10 +132,33 @@ static void test_display_absent_is_marked_and_skipped(void)
     CHECK_EQ_INT(f.nlog, before);  /* no traffic to a display that is not there */
 }
 
+static void test_display_cal_screen_shows_faces_left_and_coverage(void)
+{
+    display_t d;
+    calp_t p;
+    memset(&p, 0, sizeof p);
+    memset(frame, 0, sizeof frame);
+    display_init(&d, &oled_bus);
+    p.sensor = CALP_ACCEL;
+    p.progress = 0x10u | 0x04u | 0x01u;  /* z+, y+ and x+ taken */
+    display_show_cal(&d, &p);
+    CHECK(shows(0, 0, "CAL ACCEL"));
+    CHECK(shows(0, 36, "left x- y- z-"));
+    CHECK(!shows(0, 36, "left x+"));
+    memset(frame, 0, sizeof frame);
+    p.sensor = CALP_MAG;
+    p.progress = 5u;  /* 50 % */
+    display_show_cal(&d, &p);
+    CHECK(shows(0, 0, "CAL MAG"));
+    CHECK((frame[4][59] & 0xF0u) == 0xF0u);   /* the bar reaches 60 px ... */
+    CHECK((frame[4][61] & 0xF0u) == 0x00u);   /* ... and stops there */
+}
+
 int main(void)
 {
     RUN(test_display_boot_screen_names_detected_sensors);
     RUN(test_display_sends_pages_of_at_most_129_bytes);
     RUN(test_display_absent_is_marked_and_skipped);
+    RUN(test_display_cal_screen_shows_faces_left_and_coverage);
     return unit_summary();
 }
