@@ -123,7 +123,7 @@ deps-sim:
 	@tools/deps.sh sim
 
 test: deps-sim
-	@$(MAKE) --no-print-directory firmware host sim-build
+	@$(MAKE) --no-print-directory firmware host sim-build $(HOST_DIR)/marg-magfit
 	@tools/run_tests.sh $(HOST_DIR) $(SIM_BIN) $(ELF)
 
 bench: deps-sim
