@@ -10,22 +10,11 @@
 #include "term.h"
 #include "unit.h"
 
-static char out[8192];
-static size_t out_len;
-
-static void sink(char c)
-{
-    if (out_len + 1u < sizeof out) {
-        out[out_len++] = c;
-        out[out_len] = '\0';
-    }
-}
-
-static void clear(void)
-{
-    out_len = 0u;
-    out[0] = '\0';
-}
+/* what the code under test printed (test/unit.c) */
+#define out unit_out
+#define out_len unit_out_len
+#define sink unit_sink
+#define clear unit_out_clear
 
 static mpu9250_t dev;
 static app_t app;

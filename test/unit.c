@@ -45,3 +45,20 @@ void unit_check_str(const char *file, int line, const char *expr, const char *go
         printf("    want \"%s\"\n    got  \"%s\"\n", want, got);
     }
 }
+
+char unit_out[65536];
+size_t unit_out_len;
+
+void unit_sink(char c)
+{
+    if (unit_out_len + 1u < sizeof unit_out) {
+        unit_out[unit_out_len++] = c;
+        unit_out[unit_out_len] = '\0';
+    }
+}
+
+void unit_out_clear(void)
+{
+    unit_out_len = 0u;
+    unit_out[0] = '\0';
+}

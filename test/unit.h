@@ -40,4 +40,11 @@ void unit_check_str(const char *file, int line, const char *expr, const char *go
 
 #define RUN(fn) unit_run(#fn, fn)
 
+/* A capture of printed text for tests of code that prints through term.h: term_init(unit_sink),
+ * then look at unit_out; unit_out_clear() empties it. */
+extern char unit_out[65536];
+extern size_t unit_out_len;
+void unit_sink(char c);
+void unit_out_clear(void);
+
 #endif /* UNIT_H */
