@@ -328,43 +328,34 @@ static int8_t face_of(const float f[3], float *off_deg)
 
 static NOINLINE calp_event_t accel_done(calp_t *p, uint32_t now_ms, const calib_t *cal, calib_t *out)
 {
-    float offset[3];
-    float m[3][3];
-    if (!calp_accel_solve(p->u.accel.mean, offset, m)) {
+    *out = *cal;  /* solved in place: on a failure *out is not used */
+    float *offset = out->accel_offset_mps2;
+    if (!calp_accel_solve(p->u.accel.mean, offset, out->accel_m)) {
         say_P(PSTR("Faces not flat?"));
         return fail(p, PSTR("fit"));
     }
-    *out = *cal;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        out->accel_offset_mps2[i] = offset[i];
-        for (uint8_t j = 0u; j < 3u; j++) {
-            out->accel_m[i][j] = m[i][j];
-        }
-    }
     out->flags |= CALIB_HAS_ACCEL;
+    float v[6];
     event(CALP_ACCEL, PSTR("done offset="));
     vec(offset, 3u, 4u);
-    term_puts_P(PSTR(" scale="));
     for (uint8_t i = 0u; i < 3u; i++) {
-        if (i > 0u) {
-            term_putc(',');
-        }
-        term_fixed(1.0f / m[i][i], 4u);  /* the paper's scale factor of each axis */
+        v[i] = 1.0f / out->accel_m[i][i];  /* the paper's scale factor of each axis */
     }
+    term_puts_P(PSTR(" scale="));
+    vec(v, 3u, 4u);
+    v[0] = out->accel_m[0][1];
+    v[1] = out->accel_m[0][2];
+    v[2] = out->accel_m[1][2];
     term_puts_P(PSTR(" cross="));
-    const float cross[3] = { m[0][1], m[0][2], m[1][2] };
-    vec(cross, 3u, 4u);
-    term_puts_P(PSTR(" residual_mg="));
+    vec(v, 3u, 4u);
     for (uint8_t f = 0u; f < 6u; f++) {
         float c[3];
-        calib_apply(offset, m, p->u.accel.mean[f], c);
-        const float r = ((float)sqrtf(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) - IMU_G_MPS2) *
-                        (1000.0f / IMU_G_MPS2);
-        if (f > 0u) {
-            term_putc(',');
-        }
-        term_fixed(r, 2u);
+        calib_apply(offset, out->accel_m, p->u.accel.mean[f], c);
+        v[f] = ((float)sqrtf(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) - IMU_G_MPS2) *
+               (1000.0f / IMU_G_MPS2);
     }
+    term_puts_P(PSTR(" residual_mg="));
+    vec(v, 6u, 2u);
     term_eol();
     return finish(p, now_ms);
 }

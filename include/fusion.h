@@ -1,0 +1,104 @@
+/**
+ * @file fusion.h
+ * @brief Quaternion attitude filter (gyro + accelerometer + magnetometer), body frame of
+ * PROTOCOL.md (x forward, y right, z down), earth frame NED with magnetic north along x.
+ *
+ * Mahony-type complementary filter with the robustness features of x-io Fusion: gyro-bias
+ * integral only while still, acceleration rejection, magnetic rejection, both with a recovery
+ * timeout, initialisation from the first accelerometer (+ magnetometer) sample and a high gain
+ * during start-up. The magnetometer corrects heading only (it never tilts the estimate).
+ * The state is a quaternion q(body -> NED); Euler angles are computed only on request.
+ */
+#ifndef FUSION_H
+#define FUSION_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+/** Tuning of the filter. Start from fusion_settings_default. */
+typedef struct {
+    float kp_acc;             /**< accel feedback gain, rad/s per rad of tilt error */
+    float kp_mag;             /**< mag feedback gain, rad/s per rad of heading error */
+    float ki;                 /**< bias integral gain, 1/s^2 (used only while still) */
+    float kp_start;           /**< gain of both corrections during start-up */
+    float start_s;            /**< start-up duration, s */
+    float gravity_mps2;       /**< local gravity, m/s^2 */
+    float acc_reject_mps2;    /**< reject accel when | |f| - g | exceeds this, m/s^2 */
+    float acc_reject_deg;     /**< reject accel when its tilt disagrees by more, deg */
+    float mag_reject_ut;      /**< reject mag when its vertical or horizontal part moves, uT */
+    float reject_hold_s;      /**< a rejection lasts at least this long after a bad sample, s */
+    float recovery_s;         /**< rejected longer than this: accept again (re-learn mag), s */
+    float still_dps;          /**< still when |gyro - bias| is below this, deg/s */
+    float still_s;            /**< ... for this long before the bias integral runs, s */
+    float declination_deg;    /**< added to the yaw output, deg */
+} fusion_settings_t;
+
+/** Defaults, tuned on BROAD trial 02 and the synthetic tests (test/test_fusion.c). */
+extern const fusion_settings_t fusion_settings_default;
+
+/** Filter state, caller-allocated. Treat the fields as read-only. */
+typedef struct {
+    fusion_settings_t set;    /**< copy of the settings */
+    float q[4];               /**< q(body -> NED), scalar first (w, x, y, z), unit */
+    float bias_fb[3];         /**< integral feedback, rad/s (= -gyro bias) */
+    float time_s;             /**< time since the first update, saturates after start-up */
+    float still_t;            /**< time the board has been still, s (saturates) */
+    float acc_hold_t;         /**< accel rejected while > 0, s */
+    float acc_bad_t;          /**< accumulated rejection time, for the recovery timeout, s */
+    float mag_hold_t;         /**< mag rejected while > 0, s */
+    float mag_bad_t;          /**< accumulated mag rejection time, s */
+    float mag_ref_v;          /**< learned vertical field (along down), uT */
+    float mag_ref_h;          /**< learned horizontal field, uT */
+    float g_lo2;              /**< (g - acc_reject)^2, precomputed */
+    float g_hi2;              /**< (g + acc_reject)^2, precomputed */
+    float tilt_sin2;          /**< 0.25 * sin^2(acc_reject_deg), precomputed */
+    uint8_t flags;            /**< FUSION_FLAG_* */
+} fusion_t;
+
+#define FUSION_FLAG_INIT 0x01u          /**< the quaternion has been initialised */
+#define FUSION_FLAG_MAG_REF 0x02u       /**< a magnetic reference has been learned */
+#define FUSION_FLAG_ACC_REJECTED 0x04u  /**< last update ignored the accelerometer */
+#define FUSION_FLAG_MAG_REJECTED 0x08u  /**< last update ignored the magnetometer */
+#define FUSION_FLAG_STILL 0x10u         /**< last update ran the bias integral */
+
+/**
+ * @brief Initialise the filter with the given settings (NULL = defaults).
+ * @param f state to initialise
+ * @param settings tuning, copied; NULL selects fusion_settings_default
+ */
+void fusion_init(fusion_t *f, const fusion_settings_t *settings);
+
+/**
+ * @brief Forget the attitude, the bias and the references; keep the settings.
+ * @param f state
+ */
+void fusion_reset(fusion_t *f);
+
+/**
+ * @brief One filter step.
+ * @param f state
+ * @param gyr_dps angular rate, deg/s, body frame
+ * @param acc_mps2 specific force, m/s^2, body frame (flat: (0, 0, -g))
+ * @param mag_ut calibrated field, uT, body frame, or NULL when there is no new sample
+ * @param dt_s time since the previous update, s (ignored unless in (0, 1])
+ */
+void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
+                   const float mag_ut[3], float dt_s);
+
+/**
+ * @brief Euler angles of the estimate, aerospace ZYX, degrees, declination added to yaw.
+ * @param f state
+ * @param roll_deg out, (-180, 180]
+ * @param pitch_deg out, [-90, 90]
+ * @param yaw_deg out, [0, 360), clockwise seen from above
+ */
+void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg);
+
+/**
+ * @brief Estimated gyro bias (what the filter subtracts), deg/s.
+ * @param f state
+ * @param bias_dps out, 3 values
+ */
+void fusion_gyro_bias(const fusion_t *f, float bias_dps[3]);
+
+#endif /* FUSION_H */
