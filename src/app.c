@@ -3,6 +3,7 @@
  * @brief Commands, boot report and data records (PROTOCOL.md).
  */
 #include <math.h>
+#include <string.h>
 #include "app.h"
 #include "cmd_parse.h"
 #include "imu_units.h"
@@ -464,9 +465,7 @@ static NOINLINE void motioncal_apply(app_t *app)
     const float *v = app->mc.v;
     static const uint8_t SOFT[9] PROGMEM = { 4u, 7u, 8u, 7u, 5u, 9u, 8u, 9u, 6u };
     calib_t next = app->calib;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        next.mag_offset_ut[i] = v[i];
-    }
+    memcpy(next.mag_offset_ut, v, sizeof next.mag_offset_ut);
     for (uint8_t i = 0u; i < 9u; i++) {
         next.mag_m[i / 3u][i % 3u] = v[PGM_READ_U8(&SOFT[i])];
     }
@@ -552,9 +551,7 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
     calib_apply_gyro(&app->calib, app->gyro_dps);
     if (mag_ok) {
         imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
-        for (uint8_t i = 0u; i < 3u; i++) {
-            app->mag_ut[i] = app->mag_uncal_ut[i];
-        }
+        memcpy(app->mag_ut, app->mag_uncal_ut, sizeof app->mag_ut);
         calib_apply_mag(&app->calib, app->mag_ut);
         app->have_mag = true;
     } else if (!dev->has_mag) {

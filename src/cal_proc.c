@@ -4,6 +4,7 @@
  * six-position accelerometer, magnetometer ellipsoid fit.
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 #include "cal_proc.h"
 #include "status.h"
@@ -11,6 +12,14 @@
 #include "pgm.h"
 #include "profile.h"
 #include "term.h"
+
+/* The magnetometer part of calib_t and a fit result share a layout: offset/centre, matrix,
+ * field strength, 13 floats one after the other. */
+#define MAG_FLOATS 13u
+typedef char mag_layout_same[(offsetof(calib_t, mag_field_ut) -
+                              offsetof(calib_t, mag_offset_ut) == 12u * sizeof(float) &&
+                              offsetof(mag_fit_result_t, field) -
+                              offsetof(mag_fit_result_t, centre) == 12u * sizeof(float)) ? 1 : -1];
 
 /* avr-libc's fabsf is the double fabs (both 32-bit there): keep the types float */
 static float absf(float x)
@@ -464,13 +473,8 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t
         return fail(p, st == MAG_FIT_ERR_COVERAGE ? PSTR("coverage") : PSTR("fit"));
     }
     *out = *cal;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        out->mag_offset_ut[i] = body->centre[i];
-        for (uint8_t j = 0u; j < 3u; j++) {
-            out->mag_m[i][j] = body->w[i][j];
-        }
-    }
-    out->mag_field_ut = body->field;
+    /* centre, w, field lie in the same order in both (checked below at compile time) */
+    memcpy(out->mag_offset_ut, body->centre, MAG_FLOATS * sizeof(float));
     out->flags |= CALIB_HAS_MAG;
     event(CALP_MAG, PSTR("done offset="));
     vec(body->centre, 3u, 2u);
