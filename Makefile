@@ -91,6 +91,11 @@ $(HOST_DIR)/marg-magfit: $(HOST_DIR)/tools/marg_magfit.o $(HOST_DIR)/src/mag_fit
 	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
 # ---- end marg-magfit
 
+# ---- marg-replay: host replay of the attitude filter (src/fusion.c) on CSV files, BROAD RMSE
+$(HOST_DIR)/marg-replay: $(HOST_DIR)/tools/marg_replay.o $(HOST_DIR)/src/fusion.o
+	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
+# ---- end marg-replay
+
 host: $(HOST_TESTS)
 
 # ---------------------------------------------------------------- simulated board

@@ -394,9 +394,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
             remaining_faces(p->u.accel.done);
             term_eol();
         } else {
-            for (uint8_t i = 0u; i < 3u; i++) {
-                p->u.accel.mean[face][i] = f[i];
-            }
+            memcpy(p->u.accel.mean[face], f, sizeof f);
             p->u.accel.done |= (uint8_t)(1u << face);
             p->progress = p->u.accel.done;
             event(CALP_ACCEL, PSTR("face "));

@@ -2,30 +2,17 @@
  * @file calib.c
  * @brief Calibration model.
  */
+#include <string.h>
 #include "calib.h"
 #include "pgm.h"
 
-static void identity3(float m[3][3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = 0u; j < 3u; j++) {
-            m[i][j] = (i == j) ? 1.0f : 0.0f;
-        }
-    }
-}
-
 void calib_identity(calib_t *c)
 {
+    memset(c, 0, sizeof *c);  /* 0.0f is all-zero bits in IEEE-754 */
     for (uint8_t i = 0u; i < 3u; i++) {
-        c->accel_offset_mps2[i] = 0.0f;
-        c->gyro_bias_dps[i] = 0.0f;
-        c->mag_offset_ut[i] = 0.0f;
+        c->accel_m[i][i] = 1.0f;
+        c->mag_m[i][i] = 1.0f;
     }
-    identity3(c->accel_m);
-    identity3(c->mag_m);
-    c->mag_field_ut = 0.0f;
-    c->decl_deg = 0.0f;
-    c->flags = 0u;
 }
 
 void calib_apply(const float offset[3], const float m[3][3], const float in[3], float out[3])

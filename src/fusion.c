@@ -31,9 +31,9 @@
 #define MAG_REF_TAU_S 0.25f     /* low-pass of the magnetic reference while it is learned */
 
 const fusion_settings_t fusion_settings_default = {
-    .kp_acc = 1.0f,
+    .kp_acc = 0.5f,
     .kp_mag = 0.1f,
-    .ki = 0.05f,
+    .ki = 0.2f,
     .kp_start = 10.0f,
     .start_s = 1.5f,
     .gravity_mps2 = 9.80665f,
@@ -41,7 +41,7 @@ const fusion_settings_t fusion_settings_default = {
     .acc_reject_deg = 8.0f,
     .mag_reject_ut = 8.0f,
     .reject_hold_s = 0.1f,
-    .recovery_s = 5.0f,
+    .recovery_s = 10.0f,
     .still_dps = 5.0f,
     .still_s = 0.5f,
     .declination_deg = 0.0f,
