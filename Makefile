@@ -131,9 +131,14 @@ test: deps-sim
 	@$(MAKE) --no-print-directory firmware host sim-build $(HOST_DIR)/marg-magfit
 	@tools/run_tests.sh $(HOST_DIR) $(SIM_BIN) $(ELF)
 
+# the fusion filter is not in the firmware yet (no room): a small AVR program times it alone
+FUSION_BENCH := $(AVR_DIR)/fusion_bench.elf
+$(FUSION_BENCH): bench/fusion_bench.c src/fusion.c include/fusion.h
+	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) bench/fusion_bench.c src/fusion.c -o $@ -lm
+
 bench: deps-sim
-	@$(MAKE) --no-print-directory firmware sim-build
-	@tools/bench.sh $(SIM_BIN) $(ELF)
+	@$(MAKE) --no-print-directory firmware sim-build $(FUSION_BENCH)
+	@tools/bench.sh $(SIM_BIN) $(ELF) $(FUSION_BENCH)
 
 clean:
 	rm -rf $(BUILD)

@@ -2,9 +2,9 @@
 # make bench: measured figures of the firmware, printed as a table and written to
 # build/bench.txt. Cycle counts come from the simulator (exact), bus time from bytes and bits
 # (the simulator's bus timing is not real, SIMAVR.md), sizes from avr-size and a painted stack.
-# usage: bench.sh sim_binary firmware.elf
+# usage: bench.sh sim_binary firmware.elf fusion_bench.elf
 set -eu
-sim=$1; elf=$2
+sim=$1; elf=$2; fusion_elf=${3:-}
 out=build/bench.txt
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 
@@ -52,5 +52,15 @@ bus_cycles=$((bus_bytes * 9 * (16 + 2 * 12)))
     printf "%-52s %s\n" "mag fit: longest solve step, cycles" "$2 (sampling waits at most this long)"
     printf "%-52s %s\n" "IMU burst per sample: bytes on the bus" "$bus_bytes (one transfer)"
     printf "%-52s %s\n" "IMU burst per sample: bus time at 400 kHz" "$bus_cycles cycles = $((bus_cycles / 16)) us"
+    if [ -n "$fusion_elf" ]; then
+        "$sim" --quiet --profile --max-time 10 "$fusion_elf" > "$tmp/fus" 2>&1 || true
+        f_mag=$(awk '$2=="0x03" {print $4 " (max " $6 ")"}' "$tmp/fus")
+        f_nomag=$(awk '$2=="0x04" {print $4 " (max " $6 ")"}' "$tmp/fus")
+        f_euler=$(awk '$2=="0x05" {print $4 " (max " $6 ")"}' "$tmp/fus")
+        printf "%-52s %s\n" "fusion update with magnetometer, mean cycles" "$f_mag"
+        printf "%-52s %s\n" "fusion update without magnetometer, mean cycles" "$f_nomag"
+        printf "%-52s %s\n" "fusion quaternion to Euler, mean cycles" "$f_euler"
+        printf "%-52s %s\n" "fusion code (text of the bench program)" "$(avr-size "$fusion_elf" | awk 'NR==2 {print $1}') bytes"
+    fi
 } > "$out"
 cat "$out"
