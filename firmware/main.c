@@ -87,7 +87,6 @@ typedef struct {
     bool busy;              /* a burst is running */
     uint32_t started_ms;
     uint32_t last_poll_ms;
-    uint16_t errors;        /* failed bursts (reported by later fault handling) */
     uint8_t reg;
     uint8_t buf[MPU9250_BURST_LEN];
 } reader_t;
@@ -102,18 +101,16 @@ static void reader_step(uint32_t now)
     if (reader.busy) {
         if (twi_is_busy()) {
             if (now - reader.started_ms > BOARD_READ_LIMIT_MS) {
-                /* bounded: aborts and resets the TWI on time-out; the sample is lost */
-                if (twi_wait() != STATUS_OK) {
-                    reader.errors++;
-                }
+                /* bounded: aborts and resets the TWI on time-out; the sample is lost (the
+                 * driver counts it in twi_error_count) */
+                const status_t st = twi_wait();
+                (void)st;
                 reader.busy = false;
             }
             return;
         }
         reader.busy = false;
-        if (twi_result() != STATUS_OK) {
-            reader.errors++;
-        } else {
+        if (twi_result() == STATUS_OK) {
             mpu9250_raw_t raw;
             mpu9250_decode(&imu, reader.buf, &raw);
             if (raw.fresh) {

@@ -184,13 +184,12 @@ void calp_abort(calp_t *p)
 }
 
 /* The procedure of one sensor ended well: chain on, or stop. */
-static calp_event_t finish(calp_t *p, uint32_t now_ms)
+static calp_event_t finish(calp_t *p)
 {
     const calp_sensor_t s = p->sensor;
     p->sensor = CALP_IDLE;
     /* the next procedure of a chain begins with the next sample: until then the work area is
      * free for the caller's save (calp_scratch) */
-    (void)now_ms;
     if (p->chain && s != CALP_MAG) {
         p->next = (s == CALP_GYRO) ? CALP_ACCEL : CALP_MAG;
     } else {
@@ -247,7 +246,7 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const cal
         term_puts_P(PSTR(" samples="));
         term_u32(p->sum_n);
         term_eol();
-        return finish(p, now_ms);
+        return finish(p);
     }
     if (now_ms - p->start_ms >= CALP_GYRO_TIMEOUT_MS) {
         say_P(PSTR("Never still"));
@@ -335,7 +334,7 @@ static int8_t face_of(const float f[3], float *off_deg)
     return (int8_t)(2u * k + ((f[k] < 0.0f) ? 0u : 1u));
 }
 
-static NOINLINE calp_event_t accel_done(calp_t *p, uint32_t now_ms, const calib_t *cal, calib_t *out)
+static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *out)
 {
     *out = *cal;  /* solved in place: on a failure *out is not used */
     float *offset = out->accel_offset_mps2;
@@ -366,7 +365,7 @@ static NOINLINE calp_event_t accel_done(calp_t *p, uint32_t now_ms, const calib_
     term_puts_P(PSTR(" residual_mg="));
     vec(v, 6u, 2u);
     term_eol();
-    return finish(p, now_ms);
+    return finish(p);
 }
 
 static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const calib_t *cal,
@@ -401,7 +400,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
             term_puts_P(calp_face_name_P((uint8_t)face));
             term_eol();
             if (p->u.accel.done == 0x3Fu) {
-                return accel_done(p, now_ms, cal, out);
+                return accel_done(p, cal, out);
             }
             term_puts_P(PSTR("# Face "));
             term_puts_P(calp_face_name_P((uint8_t)face));
@@ -452,8 +451,8 @@ static void mag_frame(const uint8_t asa[3], float t[3][3])
     t[2][2] = d[2];
 }
 
-static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t now_ms,
-                               const calib_t *cal, calib_t *out)
+static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const calib_t *cal,
+                                        calib_t *out)
 {
     /* the solve ran in the body frame and uT (mag_poll's cfg.frame): on OK the figures are the
      * result */
@@ -485,7 +484,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, uint32_t
     term_puts_P(PSTR(" samples="));
     term_u32(body->n);
     term_eol();
-    return finish(p, now_ms);
+    return finish(p);
 }
 
 static calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal, calib_t *out)
@@ -494,7 +493,7 @@ static calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal, cal
         PROFILE_MARK(PROFILE_MAG_SOLVE);
         const mag_fit_status_t st = mag_fit_solve_step(&p->u.mag.sv);
         PROFILE_MARK(PROFILE_MAG_SOLVE | PROFILE_END);
-        return (st == MAG_FIT_BUSY) ? CALP_RUNNING : mag_result(p, st, now_ms, cal, out);
+        return (st == MAG_FIT_BUSY) ? CALP_RUNNING : mag_result(p, st, cal, out);
     }
     const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
     mag_fit_config_t cfg;
