@@ -39,9 +39,13 @@ extern const fusion_settings_t fusion_settings_default;
 /** Filter state, caller-allocated. Treat the fields as read-only. */
 typedef struct {
     fusion_settings_t set;    /**< copy of the settings */
-    float q[4];               /**< q(body -> NED), scalar first (w, x, y, z), unit */
+    float q[4];               /**< q(body -> NED), scalar first (w, x, y, z), normalised by
+                                   each correction (between corrections its norm drifts by
+                                   |w dt / 2|^2 per sample, far below 1e-3) */
+    float fb_half[3];         /**< feedback rate times half the sample period, rad: added to
+                                   every sample's half angle until the next correction */
     float bias_fb[3];         /**< integral feedback, rad/s (= -gyro bias) */
-    float time_s;             /**< time since the first update, saturates after start-up */
+    float time_s;             /**< time since the first correction, saturates after start-up */
     float still_t;            /**< time the board has been still, s (saturates) */
     float acc_hold_t;         /**< accel rejected while > 0, s */
     float acc_bad_t;          /**< accumulated rejection time, for the recovery timeout, s */
@@ -57,9 +61,9 @@ typedef struct {
 
 #define FUSION_FLAG_INIT 0x01u          /**< the quaternion has been initialised */
 #define FUSION_FLAG_MAG_REF 0x02u       /**< a magnetic reference has been learned */
-#define FUSION_FLAG_ACC_REJECTED 0x04u  /**< last update ignored the accelerometer */
-#define FUSION_FLAG_MAG_REJECTED 0x08u  /**< last update ignored the magnetometer */
-#define FUSION_FLAG_STILL 0x10u         /**< last update ran the bias integral */
+#define FUSION_FLAG_ACC_REJECTED 0x04u  /**< last correction ignored the accelerometer */
+#define FUSION_FLAG_MAG_REJECTED 0x08u  /**< last correction ignored the magnetometer */
+#define FUSION_FLAG_STILL 0x10u         /**< last correction ran the bias integral */
 
 /**
  * @brief Initialise the filter with the given settings (NULL = defaults).
@@ -75,7 +79,33 @@ void fusion_init(fusion_t *f, const fusion_settings_t *settings);
 void fusion_reset(fusion_t *f);
 
 /**
- * @brief One filter step.
+ * @brief Prediction from one gyro sample: q += q (x) (0, h + fb_half), no normalisation.
+ * About 25 float operations: run it for every sample.
+ * @param f state (nothing happens before the first correction has initialised it)
+ * @param half_angle_rad half the rotation of this sample, body frame, rad: w dt / 2 with the
+ *        calibrated rate w (rad/s) and the sample period dt (s); the caller may fold the gyro's
+ *        scale into one multiply-add per axis
+ */
+void fusion_predict(fusion_t *f, const float half_angle_rad[3]);
+
+/**
+ * @brief Correction from the accelerometer (and magnetometer): normalises q, sets the feedback
+ * used by the next predictions, learns the gyro bias while still. The first valid call
+ * initialises the attitude from the accelerometer and magnetometer. Run it at the
+ * magnetometer's rate (or every sample), with the mean of the samples since the last one.
+ * @param f state
+ * @param gyr_dps mean calibrated rate since the last correction, deg/s (stillness test), or NULL
+ * @param acc_mps2 mean specific force, m/s^2, body frame (flat: (0, 0, -g)), or NULL
+ * @param mag_ut calibrated field, uT, body frame, or NULL when there is no new sample
+ * @param dt_s time since the previous correction, s (ignored unless in (0, 1])
+ * @param sample_dt_s period of the predictions that follow, s (sets fb_half)
+ */
+void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
+                    const float *mag_ut, float dt_s, float sample_dt_s);
+
+/**
+ * @brief One full step at one rate: fusion_correct() then fusion_predict() with the same
+ * sample (for host tools and tests; the firmware runs the two at their own rates).
  * @param f state
  * @param gyr_dps angular rate, deg/s, body frame
  * @param acc_mps2 specific force, m/s^2, body frame (flat: (0, 0, -g))

@@ -27,6 +27,15 @@ void imu_mag_body_ut(const int16_t raw[3], const uint8_t asa[3], float out[3]);
 /** @brief Die temperature (PS 3.4.2: 333.87 LSB/degC, 0 LSB at 21 degC). */
 float imu_temp_c(int16_t raw);
 
+/**
+ * @brief Mean of @p n accelerometer samples from their chip-frame sums, body frame, m/s^2.
+ * The calibration is affine, so calibrating this mean equals the mean of calibrated samples.
+ */
+void imu_accel_mean_mps2(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3]);
+
+/** @brief Mean of @p n gyro samples from their chip-frame sums, body frame, deg/s. */
+void imu_gyro_mean_dps(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3]);
+
 /** @brief Map an MPU chip-frame vector into the body frame (x, -y, -z). */
 void imu_mpu_to_body(const float chip[3], float body[3]);
 

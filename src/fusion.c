@@ -12,6 +12,14 @@
  * start-up after initialising the quaternion straight from the first accelerometer and
  * magnetometer sample.
  *
+ * Two rates: fusion_predict() turns q by each gyro sample (about 25 float operations, so it
+ * keeps up with the MPU9250's 1 kHz); fusion_correct() runs at the magnetometer's 100 Hz on the
+ * mean of the samples since the last one, and leaves its feedback (proportional and integral,
+ * times half the sample period) for the predictions to add. With one correction per sample
+ * (fusion_update) this is exactly the single-rate filter. The feedback's bandwidth (kp_acc =
+ * 0.5 rad/s, about 0.08 Hz) is far below 100 Hz, so the slower correction changes nothing
+ * measurable (test_fusion.c runs BROAD both ways).
+ *
  * Conventions: q = q(body -> NED), scalar first; v_NED = q (x) v_body (x) q*. The
  * accelerometer gives specific force, so the measured down direction in the body is -f/|f|.
  * Every vector the filter compares is expressed in the body frame; "half" vectors are rows of
@@ -21,6 +29,8 @@
 
 #include <math.h>
 #include <stddef.h>
+
+#include "sensor_angles.h"
 
 #define DEG_PER_RAD 57.29577951f
 #define RAD_PER_DEG 0.01745329252f
@@ -87,23 +97,19 @@ static float inv_sqrt(float x)
     return u.f;
 }
 
+/* fusion_reset() clears the floats from q to mag_ref_h as one run (C99 has no static assert:
+ * a negative array size fails the build if the layout changes) */
+typedef char fusion_reset_check[(offsetof(fusion_t, g_lo2) - offsetof(fusion_t, q) ==
+                                 18u * sizeof(float)) ? 1 : -1];
+
 void fusion_reset(fusion_t *f)
 {
+    float *p = f->q;
+    /* q, fb_half, bias_fb and the times and references: one float run, then the flags */
+    for (uint8_t i = 0u; i < 18u; i++) {
+        *p++ = 0.0f;
+    }
     f->q[0] = 1.0f;
-    f->q[1] = 0.0f;
-    f->q[2] = 0.0f;
-    f->q[3] = 0.0f;
-    f->bias_fb[0] = 0.0f;
-    f->bias_fb[1] = 0.0f;
-    f->bias_fb[2] = 0.0f;
-    f->time_s = 0.0f;
-    f->still_t = 0.0f;
-    f->acc_hold_t = 0.0f;
-    f->acc_bad_t = 0.0f;
-    f->mag_hold_t = 0.0f;
-    f->mag_bad_t = 0.0f;
-    f->mag_ref_v = 0.0f;
-    f->mag_ref_h = 0.0f;
     f->flags = 0u;
 }
 
@@ -133,89 +139,32 @@ static float dot(const float a[3], const float b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-/* Normalise in place with an exact sqrt (start-up only); false when too short. */
-static bool normalise(float v[3])
-{
-    float n2 = dot(v, v);
-    if (!(n2 > 1.0e-12f) || !is_finite(n2)) {
-        return false;
-    }
-    float inv = 1.0f / (float)sqrtf(n2);
-    v[0] *= inv;
-    v[1] *= inv;
-    v[2] *= inv;
-    return true;
-}
-
 /*
- * Attitude straight from one sample: the rows of R(body -> NED) are north, east and down seen
- * in the body. Down = -f; east = down x m (the field's vertical part drops out); north =
- * east x down. Without a usable field, body x (or y) stands in for north: yaw 0.
+ * Attitude straight from one sample: roll and pitch from the accelerometer (paper eqs. 6-7),
+ * yaw from the tilt-compensated compass (eqs. 13-14; 0 without a field), then the ZYX
+ * quaternion of those angles. The same estimators as the sensors record, and no new code.
  */
-static bool init_from_sample(fusion_t *f, const float acc[3], const float *mag)
+static void init_from_sample(fusion_t *f, const float acc[3], const float *mag)
 {
-    float d[3] = { -acc[0], -acc[1], -acc[2] };
     float e[3];
-    float n[3];
-    if (!normalise(d)) {
-        return false;
+    angles_accel_roll_pitch(acc, &e[0], &e[1]);
+    e[2] = (mag != NULL) ? angles_mag_heading(mag, e[0], e[1]) : 0.0f;
+    float c[3];
+    float s[3];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float h = e[i] * (0.5f * RAD_PER_DEG);
+        c[i] = (float)cosf(h);
+        s[i] = (float)sinf(h);
     }
-    if (mag != NULL) {
-        cross(d, mag, e);
-    }
-    if (mag == NULL || !normalise(e)) {
-        static const float x_axis[3] = { 1.0f, 0.0f, 0.0f };
-        static const float y_axis[3] = { 0.0f, 1.0f, 0.0f };
-        cross(d, x_axis, e);
-        if (!normalise(e)) {
-            cross(d, y_axis, e);
-            (void)normalise(e);
-        }
-    }
-    cross(e, d, n);
-    /* Shepperd's method on R = [n; e; d] (rows), always dividing by the largest term */
-    float tr = n[0] + e[1] + d[2];
-    float w;
-    float x;
-    float y;
-    float z;
-    if (tr > 0.0f) {
-        float s = 2.0f * (float)sqrtf(tr + 1.0f);
-        w = 0.25f * s;
-        x = (d[1] - e[2]) / s;
-        y = (n[2] - d[0]) / s;
-        z = (e[0] - n[1]) / s;
-    } else if (n[0] > e[1] && n[0] > d[2]) {
-        float s = 2.0f * (float)sqrtf(1.0f + n[0] - e[1] - d[2]);
-        w = (d[1] - e[2]) / s;
-        x = 0.25f * s;
-        y = (n[1] + e[0]) / s;
-        z = (n[2] + d[0]) / s;
-    } else if (e[1] > d[2]) {
-        float s = 2.0f * (float)sqrtf(1.0f + e[1] - n[0] - d[2]);
-        w = (n[2] - d[0]) / s;
-        x = (n[1] + e[0]) / s;
-        y = 0.25f * s;
-        z = (e[2] + d[1]) / s;
-    } else {
-        float s = 2.0f * (float)sqrtf(1.0f + d[2] - n[0] - e[1]);
-        w = (e[0] - n[1]) / s;
-        x = (n[2] + d[0]) / s;
-        y = (e[2] + d[1]) / s;
-        z = 0.25f * s;
-    }
-    float q[3] = { x, y, z };
-    float n2 = w * w + dot(q, q);
-    if (!(n2 > 0.5f) || !is_finite(n2)) {
-        return false;
-    }
-    float inv = 1.0f / (float)sqrtf(n2);
-    f->q[0] = w * inv;
-    f->q[1] = x * inv;
-    f->q[2] = y * inv;
-    f->q[3] = z * inv;
+    const float cc = c[1] * c[2];
+    const float ss = s[1] * s[2];
+    const float cs = c[1] * s[2];
+    const float sc = s[1] * c[2];
+    f->q[0] = c[0] * cc + s[0] * ss;
+    f->q[1] = s[0] * cc - c[0] * ss;
+    f->q[2] = c[0] * sc + s[0] * cs;
+    f->q[3] = c[0] * cs - s[0] * sc;
     f->flags |= FUSION_FLAG_INIT;
-    return true;
 }
 
 /*
@@ -260,8 +209,51 @@ static bool gate(const fusion_settings_t *s, bool bad, float dt, float *hold, fl
 #define FLAG_ACC_RECOVER 0x20u
 #define FLAG_MAG_RECOVER 0x40u
 
-void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
-                   const float mag_ut[3], float dt_s)
+void fusion_predict(fusion_t *f, const float half_angle_rad[3])
+{
+    if ((f->flags & FUSION_FLAG_INIT) == 0u) {
+        return;
+    }
+    const float *fb = f->fb_half;
+    const float x = half_angle_rad[0] + fb[0];
+    const float y = half_angle_rad[1] + fb[1];
+    const float z = half_angle_rad[2] + fb[2];
+    float *q = f->q;
+    const float qw = q[0];
+    const float qx = q[1];
+    const float qy = q[2];
+    const float qz = q[3];
+    /* q += q (x) (0, h) */
+    q[0] = qw - qx * x - qy * y - qz * z;
+    q[1] = qx + qw * x + qy * z - qz * y;
+    q[2] = qy + qw * y - qx * z + qz * x;
+    q[3] = qz + qw * z + qx * y - qy * x;
+}
+
+/* Normalise q; false (and the filter starts over from the next sample) when it is no longer a
+ * finite rotation, which only non-finite input could cause. */
+static bool normalise_q(fusion_t *f)
+{
+    float *q = f->q;
+    const float n2 = dot(&q[1], &q[1]) + q[0] * q[0];
+    float sc;
+    if (n2 > 0.98f && n2 < 1.02f) {
+        sc = 1.5f - 0.5f * n2;   /* Newton step of 1/sqrt from 1: error 3/8 (n2 - 1)^2 */
+    } else if (n2 > 1.0e-12f && is_finite(n2)) {
+        sc = 1.0f / (float)sqrtf(n2);
+    } else {
+        fusion_reset(f);
+        return false;
+    }
+    for (uint8_t i = 0u; i < 4u; i++) {
+        *q = *q * sc;
+        q++;
+    }
+    return true;
+}
+
+void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
+                    const float *mag_ut, float dt_s, float sample_dt_s)
 {
     if (!(dt_s > 0.0f && dt_s <= 1.0f)) {
         return;
@@ -269,24 +261,24 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
     const fusion_settings_t *s = &f->set;
     bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
     bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
-    if ((f->flags & FUSION_FLAG_INIT) == 0u) {
+    if ((f->flags & FUSION_FLAG_INIT) == 0u || !normalise_q(f)) {
         if (acc_ok) {
-            (void)init_from_sample(f, acc_mps2, mag_ok ? mag_ut : NULL);
+            init_from_sample(f, acc_mps2, mag_ok ? mag_ut : NULL);
         }
         return;
     }
 
     float w[3] = { 0.0f, 0.0f, 0.0f };
     if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
-        w[0] = gyr_dps[0] * RAD_PER_DEG + f->bias_fb[0];
-        w[1] = gyr_dps[1] * RAD_PER_DEG + f->bias_fb[1];
-        w[2] = gyr_dps[2] * RAD_PER_DEG + f->bias_fb[2];
+        for (uint8_t i = 0u; i < 3u; i++) {
+            w[i] = gyr_dps[i] * RAD_PER_DEG + f->bias_fb[i];
+        }
     }
-    float qw = f->q[0];
-    float qx = f->q[1];
-    float qy = f->q[2];
-    float qz = f->q[3];
-    /* estimated down (third row of R) and east (second row), halved */
+    const float qw = f->q[0];
+    const float qx = f->q[1];
+    const float qy = f->q[2];
+    const float qz = f->q[3];
+    /* estimated down (third row of R), halved */
     float hd[3] = { qx * qz - qw * qy, qw * qx + qy * qz, qw * qw - 0.5f + qz * qz };
 
     bool start = f->time_s < s->start_s;
@@ -340,6 +332,7 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
                 f->mag_ref_h = h;
             }
             if (mag_used) {
+                /* estimated east (second row of R), halved */
                 float he[3] = { qx * qy + qw * qz, qw * qw - 0.5f + qy * qy, qy * qz - qw * qx };
                 m_e[0] *= inv;
                 m_e[1] *= inv;
@@ -367,62 +360,63 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
         f->flags |= FUSION_FLAG_STILL;
     }
     float ki2 = 2.0f * s->ki * dt_s;
+    const float half = 0.5f * sample_dt_s;
     for (uint8_t i = 0u; i < 3u; i++) {
+        float b = f->bias_fb[i];
         if (integrate) {
-            float b = f->bias_fb[i] + ki2 * (ea[i] + em[i]);
+            b += ki2 * (ea[i] + em[i]);
             b = (b > BIAS_MAX_RADPS) ? BIAS_MAX_RADPS : b;
-            f->bias_fb[i] = (b < -BIAS_MAX_RADPS) ? -BIAS_MAX_RADPS : b;
+            b = (b < -BIAS_MAX_RADPS) ? -BIAS_MAX_RADPS : b;
+            f->bias_fb[i] = b;
         }
-        w[i] = (w[i] + ka * ea[i] + km * em[i]) * (0.5f * dt_s);
+        f->fb_half[i] = (b + ka * ea[i] + km * em[i]) * half;
     }
-
-    /* q += 1/2 q (x) (0, w) dt */
-    float nw = qw - qx * w[0] - qy * w[1] - qz * w[2];
-    float nx = qx + qw * w[0] + qy * w[2] - qz * w[1];
-    float ny = qy + qw * w[1] - qx * w[2] + qz * w[0];
-    float nz = qz + qw * w[2] + qx * w[1] - qy * w[0];
-    float n2 = nw * nw + nx * nx + ny * ny + nz * nz;
-    float sc;
-    if (n2 > 0.98f && n2 < 1.02f) {
-        sc = 1.5f - 0.5f * n2;   /* Newton step of 1/sqrt from 1: error 3/8 (n2 - 1)^2 */
-    } else if (n2 > 1.0e-12f && is_finite(n2)) {
-        sc = 1.0f / (float)sqrtf(n2);
-    } else {
-        return;                  /* cannot happen with clamped inputs; keep the old state */
-    }
-    f->q[0] = nw * sc;
-    f->q[1] = nx * sc;
-    f->q[2] = ny * sc;
-    f->q[3] = nz * sc;
     if (start) {
         f->time_s += dt_s;
     }
 }
 
+void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
+                   const float mag_ut[3], float dt_s)
+{
+    fusion_correct(f, gyr_dps, acc_mps2, mag_ut, dt_s, dt_s);
+    if (dt_s > 0.0f && dt_s <= 1.0f) {
+        float h[3] = { 0.0f, 0.0f, 0.0f };
+        if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
+            for (uint8_t i = 0u; i < 3u; i++) {
+                h[i] = gyr_dps[i] * (0.5f * RAD_PER_DEG) * dt_s;
+            }
+        }
+        fusion_predict(f, h);
+        if ((f->flags & FUSION_FLAG_INIT) != 0u) {
+            (void)normalise_q(f);   /* a unit q after every step, as callers of one rate expect */
+        }
+    }
+}
+
 void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)
 {
-    float w = f->q[0];
-    float x = f->q[1];
-    float y = f->q[2];
-    float z = f->q[3];
-    float sp = 2.0f * (w * y - x * z);
-    sp = (sp > 1.0f) ? 1.0f : ((sp < -1.0f) ? -1.0f : sp);
-    float roll = (float)atan2f(2.0f * (w * x + y * z), 1.0f - 2.0f * (x * x + y * y)) * DEG_PER_RAD;
-    float pitch = (float)asinf(sp) * DEG_PER_RAD;
-    float yaw = (float)atan2f(2.0f * (w * z + x * y), 1.0f - 2.0f * (y * y + z * z)) * DEG_PER_RAD;
-    yaw += f->set.declination_deg;
-    if (!is_finite(yaw) || yaw > 1.0e4f || yaw < -1.0e4f) {
-        yaw = 0.0f;
+    const float w = f->q[0];
+    const float x = f->q[1];
+    const float y = f->q[2];
+    const float z = f->q[3];
+    /* q need not be unit here (it drifts slightly between corrections): each angle is a ratio
+     * of the rotation matrix's entries times |q|^2 */
+    const float n2 = w * w + x * x + y * y + z * z;
+    float roll = 0.0f;
+    float pitch = 0.0f;
+    float yaw = 0.0f;
+    if (n2 > 1.0e-6f && is_finite(n2)) {
+        float sp = 2.0f * (w * y - x * z) / n2;
+        sp = (sp > 1.0f) ? 1.0f : ((sp < -1.0f) ? -1.0f : sp);
+        roll = (float)atan2f(2.0f * (w * x + y * z), w * w - x * x - y * y + z * z);
+        pitch = (float)atan2f(sp, (float)sqrtf(1.0f - sp * sp));
+        yaw = (float)atan2f(2.0f * (w * z + x * y), w * w + x * x - y * y - z * z);
     }
-    while (yaw >= 360.0f) {
-        yaw -= 360.0f;
-    }
-    while (yaw < 0.0f) {
-        yaw += 360.0f;
-    }
+    roll *= DEG_PER_RAD;
     *roll_deg = (roll <= -180.0f) ? 180.0f : roll;   /* PROTOCOL.md: roll in (-180, 180] */
-    *pitch_deg = pitch;
-    *yaw_deg = (yaw >= 360.0f) ? 0.0f : yaw;
+    *pitch_deg = pitch * DEG_PER_RAD;
+    *yaw_deg = angles_wrap360(yaw * DEG_PER_RAD + f->set.declination_deg);
 }
 
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3])

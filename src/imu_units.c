@@ -28,24 +28,56 @@ void imu_ak_to_body(const float chip[3], float body[3])
     body[2] = chip[2];
 }
 
-/* counts * scale in the chip frame, then the MPU chip-to-body mapping */
-static void mpu_scaled(const int16_t raw[3], float scale, float out[3])
+/* sum * scale / n in the chip frame, then the MPU chip-to-body mapping */
+static void mpu_scaled(const int32_t sum[3], float scale, uint16_t n, float out[3])
 {
     float chip[3];
+    const float k = scale / (float)n;
     for (uint8_t i = 0u; i < 3u; i++) {
-        chip[i] = (float)raw[i] * scale;
+        chip[i] = (float)sum[i] * k;
     }
     imu_mpu_to_body(chip, out);
 }
 
+static float accel_scale(uint8_t fs)
+{
+    return IMU_G_MPS2 / (float)(16384u >> (fs & 3u));
+}
+
+static float gyro_scale(uint8_t fs)
+{
+    return 10.0f / (float)PGM_READ_U16(&GYRO_LSB_PER_DPS_X10[fs & 3u]);
+}
+
+static void widen(const int16_t raw[3], int32_t out[3])
+{
+    for (uint8_t i = 0u; i < 3u; i++) {
+        out[i] = raw[i];
+    }
+}
+
+void imu_accel_mean_mps2(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3])
+{
+    mpu_scaled(sum, accel_scale(fs), (n == 0u) ? 1u : n, out);
+}
+
+void imu_gyro_mean_dps(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3])
+{
+    mpu_scaled(sum, gyro_scale(fs), (n == 0u) ? 1u : n, out);
+}
+
 void imu_accel_body_mps2(const int16_t raw[3], uint8_t fs, float out[3])
 {
-    mpu_scaled(raw, IMU_G_MPS2 / (float)(16384u >> (fs & 3u)), out);
+    int32_t s[3];
+    widen(raw, s);
+    imu_accel_mean_mps2(s, 1u, fs, out);
 }
 
 void imu_gyro_body_dps(const int16_t raw[3], uint8_t fs, float out[3])
 {
-    mpu_scaled(raw, 10.0f / (float)PGM_READ_U16(&GYRO_LSB_PER_DPS_X10[fs & 3u]), out);
+    int32_t s[3];
+    widen(raw, s);
+    imu_gyro_mean_dps(s, 1u, fs, out);
 }
 
 void imu_mag_body_ut(const int16_t raw[3], const uint8_t asa[3], float out[3])

@@ -72,9 +72,12 @@ static void to_body(quat_t q, const double ve[3], double vb[3])
     vb[2] = r.z;
 }
 
+/* the estimate as a unit quaternion (between corrections the filter's own q drifts slightly) */
 static quat_t est_q(const fusion_t *f)
 {
-    quat_t r = { f->q[0], f->q[1], f->q[2], f->q[3] };
+    const double w = f->q[0], x = f->q[1], y = f->q[2], z = f->q[3];
+    const double n = sqrt(w * w + x * x + y * y + z * z);
+    quat_t r = { w / n, x / n, y / n, z / n };
     return r;
 }
 
@@ -373,7 +376,9 @@ static void test_bad_inputs(void)
 
 #define BROAD_CSV "../shared/datasets/broad-trial02/02_undisturbed_slow_rotation_B.csv"
 
-static void test_broad(void)
+/* Replay BROAD trial 02; every > 1 runs the firmware's two rates: a prediction per sample and a
+ * correction every `every` samples from their mean accelerometer and gyro and the last field. */
+static double broad_rms(unsigned every)
 {
     FILE *fp = fopen(BROAD_CSV, "r");
     if (fp == NULL) {
@@ -381,7 +386,7 @@ static void test_broad(void)
     }
     CHECK(fp != NULL);
     if (fp == NULL) {
-        return;
+        return 99.0;
     }
     char line[1024];
     fusion_t f;
@@ -415,7 +420,31 @@ static void test_broad(void)
         float acc[3] = { (float)v[1], (float)v[2], (float)v[3] };
         float gyr[3] = { (float)(v[4] / D2R), (float)(v[5] / D2R), (float)(v[6] / D2R) };
         float mag[3] = { (float)v[7], (float)v[8], (float)v[9] };
-        fusion_update(&f, gyr, acc, mag, 0.0035f);
+        if (every <= 1u) {
+            fusion_update(&f, gyr, acc, mag, 0.0035f);
+        } else {
+            static float sum[6];
+            static unsigned nk;
+            for (int i = 0; i < 3; i++) {
+                sum[i] += acc[i];
+                sum[3 + i] += gyr[i];
+            }
+            if (++nk == every) {
+                float ma[3], mg[3];
+                for (int i = 0; i < 3; i++) {
+                    ma[i] = sum[i] / (float)every;
+                    mg[i] = sum[3 + i] / (float)every;
+                    sum[i] = sum[3 + i] = 0.0f;
+                }
+                nk = 0u;
+                fusion_correct(&f, mg, ma, mag, 0.0035f * (float)every, 0.0035f);
+            }
+            float h[3];
+            for (int i = 0; i < 3; i++) {
+                h[i] = gyr[i] * (float)(0.5 * D2R) * 0.0035f;
+            }
+            fusion_predict(&f, h);
+        }
         if (v[14] > 0.5 && v[10] == v[10]) {
             quat_t est = qmul(ned2enu, est_q(&f));
             quat_t opt = { v[10], v[11], v[12], v[13] };
@@ -435,7 +464,7 @@ static void test_broad(void)
     CHECK_EQ_INT(rows, 53240);
     CHECK_EQ_INT(n, 32280);
     if (n == 0) {
-        return;
+        return 99.0;
     }
     double tot = sqrt(s_tot / (double)n) / D2R;
     double head = sqrt(s_head / (double)n) / D2R;
@@ -443,12 +472,25 @@ static void test_broad(void)
     float b[3];
     fusion_gyro_bias(&f, b);
     printf("# BROAD trial 02 RMSE (deg) total / heading / inclination:\n"
-           "#   this filter       %.4f / %.4f / %.4f  (bias %.3f %.3f %.3f deg/s)\n"
+           "#   this filter (correction every %u samples) %.4f / %.4f / %.4f  (bias %.3f %.3f %.3f deg/s)\n"
            "#   Madgwick TAGP     1.4968 / 1.2637 / 0.8022 (beta 0.12; best 1.4835)\n"
            "#   Mahony TAGP       2.9662 / 2.8909 / 0.6642 (Kp 0.74 Ki 0.0012; best 1.8251)\n",
-           tot, head, inc, (double)b[0], (double)b[1], (double)b[2]);
-    CHECK(tot <= 1.5);
+           every, tot, head, inc, (double)b[0], (double)b[1], (double)b[2]);
+    return tot;
 }
+
+/* Issue bar: at most the published Madgwick figure for this trial (1.4968 deg), aim 1.0. */
+static void test_broad(void)
+{
+    CHECK(broad_rms(1u) <= 1.5);
+}
+
+/* The firmware's two rates: a correction every 3 samples is about its 100 Hz at BROAD's 286 Hz */
+static void test_broad_two_rates(void)
+{
+    CHECK(broad_rms(3u) <= 1.5);
+}
+
 
 int main(void)
 {
@@ -461,5 +503,6 @@ int main(void)
     RUN(test_magnet);
     RUN(test_bad_inputs);
     RUN(test_broad);
+    RUN(test_broad_two_rates);
     return unit_summary();
 }
