@@ -30,7 +30,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#include "pgm.h"
 #include "sensor_angles.h"
+#include "status.h"
 
 #define DEG_PER_RAD 57.29577951f
 #define RAD_PER_DEG 0.01745329252f
@@ -126,17 +128,55 @@ void fusion_init(fusion_t *f, const fusion_settings_t *settings)
     fusion_reset(f);
 }
 
+/* Size: every float operation is a call with eight argument bytes to load, about 28 bytes of
+ * code, so the vector work goes through these few out-of-line helpers (about 12 bytes a call). */
+
 /* cross product o = a x b */
-static void cross(const float a[3], const float b[3], float o[3])
+static NOINLINE void cross(const float a[3], const float b[3], float o[3])
 {
     o[0] = a[1] * b[2] - a[2] * b[1];
     o[1] = a[2] * b[0] - a[0] * b[2];
     o[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-static float dot(const float a[3], const float b[3])
+static NOINLINE float dot(const float a[3], const float b[3])
 {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* o = v k (o may be v) */
+static NOINLINE void scale3(const float v[3], float k, float o[3])
+{
+    for (uint8_t i = 0u; i < 3u; i++) {
+        *o++ = *v++ * k;
+    }
+}
+
+/*
+ * Row r (0 = north, 1 = east, 2 = down) of R(body -> NED), halved: each entry is
+ * q_a q_b +- q_c q_d, minus 1/2 on the diagonal (w^2 + x^2 + y^2 + z^2 = 1).
+ * Packed a | b << 2 | c << 4 | d << 6.
+ */
+static const uint8_t ROW_IDX[3][3] PROGMEM = {
+    { 0x50u, 0xC9u, 0x8Du },  /* ww + xx, xy - wz, xz + wy */
+    { 0xC9u, 0xA0u, 0x4Eu },  /* xy + wz, ww + yy, yz - wx */
+    { 0x8Du, 0x4Eu, 0xF0u }   /* xz - wy, yz + wx, ww + zz */
+};
+static const uint8_t ROW_NEG[3] PROGMEM = { 0x02u, 0x04u, 0x01u };  /* bit j: minus */
+
+static NOINLINE void half_row(const float q[4], uint8_t r, float o[3])
+{
+    const uint8_t neg = PGM_READ_U8(&ROW_NEG[r]);
+    for (uint8_t j = 0u; j < 3u; j++) {
+        const uint8_t e = PGM_READ_U8(&ROW_IDX[r][j]);
+        const float u = q[e & 3u] * q[(e >> 2) & 3u];
+        const float v = q[(e >> 4) & 3u] * q[e >> 6];
+        float x = ((neg >> j) & 1u) ? u - v : u + v;
+        if (j == r) {
+            x -= 0.5f;
+        }
+        *o++ = x;
+    }
 }
 
 /*
@@ -173,10 +213,12 @@ static void init_from_sample(fusion_t *f, const float acc[3], const float *mag)
  * second, -1/9 per accepted second, so it only fires when > 90 % of samples are rejected).
  * When it passes recovery_s the sensor is trusted again for a recovery window of the same
  * length, during which nothing is rejected. Returns true when the sample is to be used.
+ * hold points at acc_hold_t or mag_hold_t; the accumulated time (acc_bad_t, mag_bad_t) follows.
  */
-static bool gate(const fusion_settings_t *s, bool bad, float dt, float *hold, float *acc_t,
-                 uint8_t *flags, uint8_t recover_flag, bool *recovered)
+static NOINLINE bool gate(const fusion_settings_t *s, bool bad, float dt, float *hold,
+                          uint8_t *flags, uint8_t recover_flag, bool *recovered)
 {
+    float *acc_t = hold + 1;   /* the rejected time follows the hold time in fusion_t */
     *recovered = false;
     if ((*flags & recover_flag) != 0u) {
         *acc_t -= dt;
@@ -252,6 +294,98 @@ static bool normalise_q(fusion_t *f)
     return true;
 }
 
+/* Tilt error ea = (measured down) x (estimated down) / 2 from the accelerometer, zero when the
+ * sample is rejected. @return whether it was used; *level: |f| is close to g. */
+static NOINLINE bool acc_error(fusion_t *f, const float acc[3], const float hd[3], bool start,
+                               float dt_s, float ea[3], bool *level)
+{
+    const float an2 = dot(acc, acc);
+    bool used = false;
+    bool recovered;
+    *level = false;
+    if (an2 > 1.0e-6f) {
+        float a[3];
+        scale3(acc, -inv_sqrt(an2), a);
+        cross(a, hd, ea);
+        *level = an2 >= f->g_lo2 && an2 <= f->g_hi2;
+        const bool bad = !*level || dot(a, hd) < 0.0f || dot(ea, ea) > f->tilt_sin2;
+        used = gate(&f->set, bad && !start, dt_s, &f->acc_hold_t, &f->flags, FLAG_ACC_RECOVER,
+                    &recovered);
+    }
+    if (!used) {
+        scale3(ea, 0.0f, ea);
+    }
+    return used;
+}
+
+/* Heading error em from the magnetometer: measured east x estimated east, both perpendicular
+ * to the estimated down, so em lies along it and never tilts the estimate. Zero when the
+ * sample is rejected. @return whether it was used. */
+static NOINLINE bool mag_error(fusion_t *f, const float mag[3], const float hd[3], bool start,
+                               float dt_s, float em[3])
+{
+    float m_e[3];
+    bool used = false;
+    cross(hd, mag, m_e);  /* measured east, times |m_horizontal| / 2 */
+    const float eh2 = dot(m_e, m_e);
+    if (eh2 > 1.0e-6f) {
+        const float inv = inv_sqrt(eh2);
+        const float ref[2] = { 2.0f * dot(hd, mag),   /* vertical field (down), uT */
+                               2.0f * eh2 * inv };     /* horizontal field, uT */
+        float *learned = &f->mag_ref_v;                /* mag_ref_v, mag_ref_h */
+        float k = 0.0f;
+        if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
+            k = 1.0f;
+        } else if (start) {
+            k = dt_s * (1.0f / MAG_REF_TAU_S);
+            k = (k > 1.0f) ? 1.0f : k;
+        }
+        f->flags |= FUSION_FLAG_MAG_REF;
+        bool bad = false;
+        for (uint8_t i = 0u; i < 2u; i++) {
+            learned[i] += k * (ref[i] - learned[i]);
+            bad = bad || absf(ref[i] - learned[i]) > f->set.mag_reject_ut;
+        }
+        bool recovered;
+        used = gate(&f->set, bad && !start, dt_s, &f->mag_hold_t, &f->flags, FLAG_MAG_RECOVER,
+                    &recovered);
+        if (recovered) {
+            learned[0] = ref[0];   /* the field has changed for good: learn the new one */
+            learned[1] = ref[1];
+        }
+        if (used) {
+            float he[3];   /* estimated east, halved */
+            half_row(f->q, 1u, he);
+            scale3(m_e, inv, m_e);
+            cross(m_e, he, em);
+        }
+    }
+    if (!used) {
+        scale3(em, 0.0f, em);
+    }
+    return used;
+}
+
+/* The feedback the next predictions add: bias integral (while still) plus the gains. */
+static NOINLINE void feedback(fusion_t *f, const float ea[3], const float em[3], bool start,
+                              bool integrate, float dt_s, float sample_dt_s)
+{
+    const fusion_settings_t *s = &f->set;
+    const float ka = 2.0f * (start ? s->kp_start : s->kp_acc);
+    const float km = 2.0f * (start ? s->kp_start : s->kp_mag);
+    const float ki2 = integrate ? 2.0f * s->ki * dt_s : 0.0f;
+    const float half = 0.5f * sample_dt_s;
+    float *bias = f->bias_fb;
+    float *fb = f->fb_half;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        float b = *bias + ki2 * (ea[i] + em[i]);
+        b = (b > BIAS_MAX_RADPS) ? BIAS_MAX_RADPS : b;
+        b = (b < -BIAS_MAX_RADPS) ? -BIAS_MAX_RADPS : b;
+        *bias++ = b;
+        *fb++ = (b + ka * ea[i] + km * em[i]) * half;
+    }
+}
+
 void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
                     const float *mag_ut, float dt_s, float sample_dt_s)
 {
@@ -259,118 +393,52 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
         return;
     }
     const fusion_settings_t *s = &f->set;
-    bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
-    bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
+    const bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
+    const bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
     if ((f->flags & FUSION_FLAG_INIT) == 0u || !normalise_q(f)) {
         if (acc_ok) {
             init_from_sample(f, acc_mps2, mag_ok ? mag_ut : NULL);
         }
         return;
     }
-
-    float w[3] = { 0.0f, 0.0f, 0.0f };
-    if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
-        for (uint8_t i = 0u; i < 3u; i++) {
-            w[i] = gyr_dps[i] * RAD_PER_DEG + f->bias_fb[i];
-        }
-    }
-    const float qw = f->q[0];
-    const float qx = f->q[1];
-    const float qy = f->q[2];
-    const float qz = f->q[3];
-    /* estimated down (third row of R), halved */
-    float hd[3] = { qx * qz - qw * qy, qw * qx + qy * qz, qw * qw - 0.5f + qz * qz };
-
-    bool start = f->time_s < s->start_s;
+    float hd[3];   /* estimated down, halved */
+    half_row(f->q, 2u, hd);
+    const bool start = f->time_s < s->start_s;
     float ea[3] = { 0.0f, 0.0f, 0.0f };
     float em[3] = { 0.0f, 0.0f, 0.0f };
-    bool acc_used = false;
-    bool acc_level = false;
-    bool recovered;
-
-    if (acc_ok) {
-        float an2 = dot(acc_mps2, acc_mps2);
-        if (an2 > 1.0e-6f) {
-            float inv = -inv_sqrt(an2);
-            float a[3] = { acc_mps2[0] * inv, acc_mps2[1] * inv, acc_mps2[2] * inv };
-            cross(a, hd, ea);
-            acc_level = an2 >= f->g_lo2 && an2 <= f->g_hi2;
-            bool bad = !acc_level || dot(a, hd) < 0.0f || dot(ea, ea) > f->tilt_sin2;
-            acc_used = gate(s, bad && !start, dt_s, &f->acc_hold_t, &f->acc_bad_t, &f->flags,
-                            FLAG_ACC_RECOVER, &recovered);
-            if (!acc_used) {
-                ea[0] = 0.0f;
-                ea[1] = 0.0f;
-                ea[2] = 0.0f;
-            }
-        }
-    }
-
-    bool mag_used = false;
-    if (mag_ok) {
-        float m_e[3];
-        cross(hd, mag_ut, m_e);  /* measured east, times |m_horizontal| / 2 */
-        float eh2 = dot(m_e, m_e);
-        if (eh2 > 1.0e-6f) {
-            float inv = inv_sqrt(eh2);
-            float h = 2.0f * eh2 * inv;              /* horizontal field, uT */
-            float v = 2.0f * dot(hd, mag_ut);        /* vertical field (down), uT */
-            if (start || (f->flags & FUSION_FLAG_MAG_REF) == 0u) {
-                float k = ((f->flags & FUSION_FLAG_MAG_REF) == 0u) ? 1.0f
-                          : dt_s * (1.0f / MAG_REF_TAU_S);
-                k = (k > 1.0f) ? 1.0f : k;
-                f->mag_ref_v += k * (v - f->mag_ref_v);
-                f->mag_ref_h += k * (h - f->mag_ref_h);
-                f->flags |= FUSION_FLAG_MAG_REF;
-            }
-            bool bad = absf(v - f->mag_ref_v) > s->mag_reject_ut
-                       || absf(h - f->mag_ref_h) > s->mag_reject_ut;
-            mag_used = gate(s, bad && !start, dt_s, &f->mag_hold_t, &f->mag_bad_t, &f->flags,
-                            FLAG_MAG_RECOVER, &recovered);
-            if (recovered) {
-                f->mag_ref_v = v;   /* the field has changed for good: learn the new one */
-                f->mag_ref_h = h;
-            }
-            if (mag_used) {
-                /* estimated east (second row of R), halved */
-                float he[3] = { qx * qy + qw * qz, qw * qw - 0.5f + qy * qy, qy * qz - qw * qx };
-                m_e[0] *= inv;
-                m_e[1] *= inv;
-                m_e[2] *= inv;
-                cross(m_e, he, em);
-            }
-        }
-    }
+    bool level = false;
+    const bool acc_used = acc_ok && acc_error(f, acc_mps2, hd, start, dt_s, ea, &level);
+    const bool mag_used = mag_ok && mag_error(f, mag_ut, hd, start, dt_s, em);
 
     /* bias integral only while still: rate (bias removed) small and |f| close to g */
-    if (acc_level && dot(w, w) < s->still_dps * s->still_dps * (RAD_PER_DEG * RAD_PER_DEG)) {
+    float w[3] = { 0.0f, 0.0f, 0.0f };
+    if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
+        scale3(gyr_dps, RAD_PER_DEG, w);
+    }
+    for (uint8_t i = 0u; i < 3u; i++) {
+        w[i] += f->bias_fb[i];
+    }
+    if (level && dot(w, w) < s->still_dps * s->still_dps * (RAD_PER_DEG * RAD_PER_DEG)) {
         if (f->still_t < s->still_s) {
             f->still_t += dt_s;
         }
     } else {
         f->still_t = 0.0f;
     }
-    float ka = 2.0f * (start ? s->kp_start : s->kp_acc);
-    float km = 2.0f * (start ? s->kp_start : s->kp_mag);
-    f->flags &= (uint8_t)~(FUSION_FLAG_STILL | FUSION_FLAG_ACC_REJECTED | FUSION_FLAG_MAG_REJECTED);
-    f->flags |= (uint8_t)((acc_ok && !acc_used) ? FUSION_FLAG_ACC_REJECTED : 0u);
-    f->flags |= (uint8_t)((mag_ok && !mag_used) ? FUSION_FLAG_MAG_REJECTED : 0u);
-    bool integrate = !start && f->still_t >= s->still_s && (acc_used || mag_used);
+    uint8_t fl = (uint8_t)(f->flags & (uint8_t)~(FUSION_FLAG_STILL | FUSION_FLAG_ACC_REJECTED |
+                                                  FUSION_FLAG_MAG_REJECTED));
+    if (acc_ok && !acc_used) {
+        fl |= FUSION_FLAG_ACC_REJECTED;
+    }
+    if (mag_ok && !mag_used) {
+        fl |= FUSION_FLAG_MAG_REJECTED;
+    }
+    const bool integrate = !start && f->still_t >= s->still_s && (acc_used || mag_used);
     if (integrate) {
-        f->flags |= FUSION_FLAG_STILL;
+        fl |= FUSION_FLAG_STILL;
     }
-    float ki2 = 2.0f * s->ki * dt_s;
-    const float half = 0.5f * sample_dt_s;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        float b = f->bias_fb[i];
-        if (integrate) {
-            b += ki2 * (ea[i] + em[i]);
-            b = (b > BIAS_MAX_RADPS) ? BIAS_MAX_RADPS : b;
-            b = (b < -BIAS_MAX_RADPS) ? -BIAS_MAX_RADPS : b;
-            f->bias_fb[i] = b;
-        }
-        f->fb_half[i] = (b + ka * ea[i] + km * em[i]) * half;
-    }
+    f->flags = fl;
+    feedback(f, ea, em, start, integrate, dt_s, sample_dt_s);
     if (start) {
         f->time_s += dt_s;
     }
@@ -396,27 +464,24 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
 
 void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)
 {
-    const float w = f->q[0];
-    const float x = f->q[1];
-    const float y = f->q[2];
-    const float z = f->q[3];
-    /* q need not be unit here (it drifts slightly between corrections): each angle is a ratio
-     * of the rotation matrix's entries times |q|^2 */
-    const float n2 = w * w + x * x + y * y + z * z;
-    float roll = 0.0f;
-    float pitch = 0.0f;
-    float yaw = 0.0f;
-    if (n2 > 1.0e-6f && is_finite(n2)) {
-        float sp = 2.0f * (w * y - x * z) / n2;
-        sp = (sp > 1.0f) ? 1.0f : ((sp < -1.0f) ? -1.0f : sp);
-        roll = (float)atan2f(2.0f * (w * x + y * z), w * w - x * x - y * y + z * z);
-        pitch = (float)atan2f(sp, (float)sqrtf(1.0f - sp * sp));
-        yaw = (float)atan2f(2.0f * (w * z + x * y), w * w + x * x - y * y - z * z);
+    /* Roll and pitch are those of the estimated gravity, by the accelerometer's own formulas
+     * (specific force = -down); yaw is atan2(R10, R00). Between corrections |q| drifts by less
+     * than 1e-3, which scales the rows alike and leaves these ratios alone. */
+    float d[3];
+    float n[3];
+    float e[3];
+    half_row(f->q, 2u, d);
+    half_row(f->q, 1u, e);
+    half_row(f->q, 0u, n);
+    if (!vec_is_valid(d, 1.0f) || !vec_is_valid(e, 1.0f) || !vec_is_valid(n, 1.0f)) {
+        scale3(d, 0.0f, d);   /* cannot happen with clamped inputs: report level, north */
+        n[0] = 1.0f;
+        e[0] = 0.0f;
     }
-    roll *= DEG_PER_RAD;
-    *roll_deg = (roll <= -180.0f) ? 180.0f : roll;   /* PROTOCOL.md: roll in (-180, 180] */
-    *pitch_deg = pitch * DEG_PER_RAD;
-    *yaw_deg = angles_wrap360(yaw * DEG_PER_RAD + f->set.declination_deg);
+    scale3(d, -1.0f, d);
+    angles_accel_roll_pitch(d, roll_deg, pitch_deg);
+    *yaw_deg = angles_wrap360((float)atan2f(e[0], n[0]) * DEG_PER_RAD +
+                              f->set.declination_deg);
 }
 
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3])
