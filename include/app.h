@@ -12,6 +12,7 @@
 #include "cal_proc.h"
 #include "cal_store.h"
 #include "calib.h"
+#include "fusion.h"
 #include "line_reader.h"
 #include "motioncal.h"
 #include "mpu9250.h"
@@ -44,24 +45,32 @@ typedef struct {
     stream_t stream;
     uint8_t rate_hz;
     uint32_t next_record_ms;
-    bool have_sample;          /**< accelerometer and gyro have given a sample */
+    bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     uint32_t last_ms;          /**< time of the last sample */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
     mpu9250_raw_t raw;         /**< last sample, chip frames */
-    float accel_mps2[3];       /**< last sample, body frame, calibrated */
+    /** Correction window: raw accelerometer and gyro sums over APP_WINDOW samples (integers:
+     *  4 additions per sample). Their means, calibrated, feed the records, the gyro-only angles
+     *  and the filter's correction; only the gyro's prediction runs at every sample. */
+    int32_t win[6];
+    uint8_t win_n;
+    bool win_mag;              /**< a new field sample came in this window */
+    float accel_mps2[3];       /**< last window's mean, body frame, calibrated (while a
+                                    calibration runs: the last sample, uncalibrated, for it) */
     float gyro_dps[3];
-    float mag_ut[3];
+    float mag_ut[3];           /**< last field sample, body frame, calibrated */
     float mag_uncal_ut[3];     /**< last valid field, body frame, ASA applied, uncalibrated */
-    /** Sums of the calibrated accel, gyro and field since the last record, turned into their
-     *  means when a record is made: a record stands for its whole period (a boxcar filter), so
-     *  its noise falls with the square root of the samples in it. */
+    /** Sums of the window means (and of the field samples) since the last record, turned into
+     *  their means when a record is made: a record stands for its whole period (a boxcar
+     *  filter), so its noise falls with the square root of the samples in it. */
     float rec[9];
-    uint16_t rec_n;            /**< accel and gyro samples in rec[0..5] */
+    uint16_t rec_n;            /**< windows in rec[0..5] */
     uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
     float gyr_euler_deg[3];    /**< gyro-only roll, pitch, yaw by integration (eqs. 11-12) */
-    float gyr_rate_sum[3];     /**< body rates summed over GYR_INT_SAMPLES samples */
-    uint8_t gyr_n;             /**< samples in gyr_rate_sum */
     bool gyr_started;          /**< integration initialised from the accelerometer and mag */
+    float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
+    float gyr_o[3];            /**< minus the calibrated bias as a half angle per sample, rad */
+    fusion_t fus;              /**< the fused attitude */
     calp_t calp;               /**< the running calibration procedure, if any */
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
 } app_t;
@@ -87,8 +96,16 @@ void app_run_line(app_t *app, char *line);
  */
 void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
 
-/** @brief The ODR the sample stream runs at (for the gyro integration's time step). */
+/** @brief The ODR the sample stream runs at (the time step of the gyro's prediction). */
 #define APP_SAMPLE_HZ 1000u
+/** @brief Samples per correction window: 100 Hz, the magnetometer's rate. */
+#define APP_WINDOW 10u
+
+/**
+ * @brief The fused attitude, aerospace ZYX, degrees; yaw is a true heading (declination added)
+ * in [0, 360) when there is a magnetometer, else relative to the start.
+ */
+void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float *yaw_deg);
 
 /** @brief Emit the active stream's record when it is due. */
 void app_tick(app_t *app, uint32_t now_ms);

@@ -8,6 +8,7 @@
 #include "cmd_parse.h"
 #include "imu_units.h"
 #include "pgm.h"
+#include "profile.h"
 #include "sensor_angles.h"
 #include "term.h"
 
@@ -71,6 +72,20 @@ static void rec_clear(app_t *app)
     app->rec_mag_n = 0u;
 }
 
+/* The prediction's per-sample half angle is raw * k + o per body axis: the gyro's scale and
+ * chip-to-body signs, the calibrated bias, pi / 180 and half the sample period folded into one
+ * multiply-add (recomputed after every correction, so a new calibration takes effect). */
+static void gyro_constants(app_t *app)
+{
+    static const int16_t ONES[3] = { 1, 1, 1 };
+    const float half = 0.5f * 0.01745329252f / (float)APP_SAMPLE_HZ;
+    imu_gyro_body_dps(ONES, app->dev->cfg.gyro_fs, app->gyr_k);
+    for (uint8_t i = 0u; i < 3u; i++) {
+        app->gyr_k[i] *= half;
+        app->gyr_o[i] = -app->calib.gyro_bias_dps[i] * half;
+    }
+}
+
 void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
 {
     line_reader_init(&app->line);
@@ -84,7 +99,11 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->have_mag = false;
     rec_clear(app);
     app->gyr_started = false;
-    app->gyr_n = 0u;
+    memset(app->win, 0, sizeof app->win);
+    app->win_n = 0u;
+    app->win_mag = false;
+    fusion_init(&app->fus, NULL);
+    gyro_constants(app);
     calp_init(&app->calp);
     motioncal_init(&app->mc);
 }
@@ -412,17 +431,13 @@ static void feed_line(app_t *app, uint8_t byte)
 }
 
 /* Gyro-only angles: the Euler-angle rates of eq. 11-12 integrated at 100 Hz from the mean body
- * rate of 10 samples (the trigonometry at 1 kHz would take a third of the CPU). Near pitch +-90
+ * rate of a window (the trigonometry at 1 kHz would take a third of the CPU). Near pitch +-90
  * the rates blow up: that is the failure of this estimate the paper shows. */
-#define GYR_INT_SAMPLES 10u
-
-static void gyro_integrate(app_t *app)
+static NOINLINE void gyro_integrate(app_t *app, float dt)
 {
-    const float dt = (float)GYR_INT_SAMPLES / (float)APP_SAMPLE_HZ;
-    const float k = 1.0f / (float)GYR_INT_SAMPLES;
-    const float p = app->gyr_rate_sum[0] * k;
-    const float q = app->gyr_rate_sum[1] * k;
-    const float r = app->gyr_rate_sum[2] * k;
+    const float p = app->gyro_dps[0];
+    const float q = app->gyro_dps[1];
+    const float r = app->gyro_dps[2];
     float *e = app->gyr_euler_deg;
     const float phi = e[0] * 0.01745329f;
     const float theta = e[1] * 0.01745329f;
@@ -502,23 +517,14 @@ void app_feed_byte(app_t *app, uint8_t byte)
     }
 }
 
-/* Add a calibrated sample to the sums of the record period. */
-static NOINLINE void rec_add(app_t *app, bool mag_ok)
+/* Add n floats to the sums of the record period, from rec[first] on. */
+static NOINLINE void rec_add(app_t *app, uint8_t first, const float *src, uint8_t n)
 {
-    /* One pointer walk over accel, gyro (and field): avr-gcc 5.4 with -flto miscompiled the
-     * indexed form of this loop (it used r31 as a scratch while Z held a live address). */
-    const float *src[3] = { app->accel_mps2, app->gyro_dps, app->mag_ut };
-    float *dst = app->rec;
-    const uint8_t parts = mag_ok ? 3u : 2u;
-    for (uint8_t k = 0u; k < parts; k++) {
-        const float *s = src[k];
-        for (uint8_t i = 0u; i < 3u; i++) {
-            *dst++ += *s++;
-        }
-    }
-    app->rec_n++;
-    if (mag_ok) {
-        app->rec_mag_n++;
+    /* A pointer walk: avr-gcc 5.4 with -flto miscompiled the indexed form of such loops (it
+     * used r31 as a scratch while Z held a live address). */
+    float *dst = &app->rec[first];
+    for (; n != 0u; n--) {
+        *dst++ += *src++;
     }
 }
 
@@ -526,6 +532,8 @@ static NOINLINE void rec_add(app_t *app, bool mag_ok)
 static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
 {
     calib_t next;
+    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, app->accel_mps2);
+    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, app->gyro_dps);
     if (mag_ok) {
         calp_feed_mag(&app->calp, app->raw.mag);
     }
@@ -536,50 +544,80 @@ static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
     }
 }
 
-void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
+/* The end of a correction window: calibrated means, the gyro-only angles, the correction. */
+static NOINLINE void window_done(app_t *app)
 {
     const mpu9250_t *dev = app->dev;
-    app->raw = *raw;
-    app->last_ms = now_ms;
-    imu_accel_body_mps2(raw->accel, dev->cfg.accel_fs, app->accel_mps2);
-    imu_gyro_body_dps(raw->gyro, dev->cfg.gyro_fs, app->gyro_dps);
-    const bool mag_ok = dev->has_mag && raw->mag_new && !raw->mag_overflow;
-    if (calp_is_running(&app->calp)) {
-        calibrate(app, mag_ok, now_ms);
-    }
+    const uint8_t n = app->win_n;
+    imu_accel_mean_mps2(app->win, n, dev->cfg.accel_fs, app->accel_mps2);
+    imu_gyro_mean_dps(&app->win[3], n, dev->cfg.gyro_fs, app->gyro_dps);
+    memset(app->win, 0, sizeof app->win);
+    app->win_n = 0u;
     calib_apply_accel(&app->calib, app->accel_mps2);
     calib_apply_gyro(&app->calib, app->gyro_dps);
-    if (mag_ok) {
-        imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
-        memcpy(app->mag_ut, app->mag_uncal_ut, sizeof app->mag_ut);
-        calib_apply_mag(&app->calib, app->mag_ut);
-        app->have_mag = true;
-    } else if (!dev->has_mag) {
-        for (uint8_t i = 0u; i < 3u; i++) {
-            app->mag_ut[i] = 0.0f;
-            app->mag_uncal_ut[i] = 0.0f;
-        }
-    }
-    rec_add(app, mag_ok);
+    rec_add(app, 0u, app->accel_mps2, 3u);
+    rec_add(app, 3u, app->gyro_dps, 3u);
+    app->rec_n++;
     app->have_sample = true;
+    if (dev->has_mag && !app->have_mag) {
+        return;  /* both start where the compass says: wait for its first sample */
+    }
+    const float dt = (float)n / (float)APP_SAMPLE_HZ;
     if (!app->gyr_started) {
-        if (dev->has_mag && !app->have_mag) {
-            return;
-        }
         /* start where the accelerometer and the compass say the board is */
         angles_accel_roll_pitch(app->accel_mps2, &app->gyr_euler_deg[0], &app->gyr_euler_deg[1]);
         app->gyr_euler_deg[2] = heading_of(app, app->mag_ut, app->gyr_euler_deg[0],
                                            app->gyr_euler_deg[1]);
         app->gyr_started = true;
+    } else {
+        gyro_integrate(app, dt);
     }
+    PROFILE_MARK(PROFILE_CORRECT);
+    fusion_correct(&app->fus, app->gyro_dps, app->accel_mps2,
+                   (app->win_mag && dev->has_mag) ? app->mag_ut : 0, dt,
+                   1.0f / (float)APP_SAMPLE_HZ);
+    PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
+    app->win_mag = false;
+    gyro_constants(app);
+}
+
+void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
+{
+    const mpu9250_t *dev = app->dev;
+    app->raw = *raw;
+    app->last_ms = now_ms;
+    /* every sample: the prediction from the gyro, then the window sums */
+    PROFILE_MARK(PROFILE_SAMPLE);
+    PROFILE_MARK(PROFILE_PREDICT);
+    float h[3];
     for (uint8_t i = 0u; i < 3u; i++) {
-        app->gyr_rate_sum[i] = (app->gyr_n == 0u ? 0.0f : app->gyr_rate_sum[i]) +
-                               app->gyro_dps[i];
+        h[i] = (float)raw->gyro[i] * app->gyr_k[i] + app->gyr_o[i];
     }
-    if (++app->gyr_n >= GYR_INT_SAMPLES) {
-        gyro_integrate(app);
-        app->gyr_n = 0u;
+    fusion_predict(&app->fus, h);
+    PROFILE_MARK(PROFILE_PREDICT | PROFILE_END);
+    for (uint8_t i = 0u; i < 3u; i++) {
+        app->win[i] += raw->accel[i];
+        app->win[3u + i] += raw->gyro[i];
     }
+    const bool mag_ok = dev->has_mag && raw->mag_new && !raw->mag_overflow;
+    if (calp_is_running(&app->calp)) {
+        calibrate(app, mag_ok, now_ms);
+    }
+    if (mag_ok) {
+        imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
+        memcpy(app->mag_ut, app->mag_uncal_ut, sizeof app->mag_ut);
+        calib_apply_mag(&app->calib, app->mag_ut);
+        rec_add(app, 6u, app->mag_ut, 3u);
+        app->rec_mag_n++;
+        app->have_mag = true;
+        app->win_mag = true;
+    }
+    if (++app->win_n >= APP_WINDOW) {
+        PROFILE_MARK(PROFILE_WINDOW);
+        window_done(app);
+        PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
+    }
+    PROFILE_MARK(PROFILE_SAMPLE | PROFILE_END);
 }
 
 static void field(const char *label_P, bool first)
@@ -648,24 +686,30 @@ static void record_motioncal(const app_t *app)
     term_eol();
 }
 
-/* The labels of both angle records; angles takes entries 6..9, sensors 0..5. Until the fused
- * attitude exists, the angles record carries the accelerometer's roll and pitch and the compass
- * heading as yaw and heading. */
+/* The labels of both angle records; angles takes entries 6..9, sensors 0..5. */
 static const char ANGLE_LABELS[] PROGMEM =
     "acc_roll\0acc_pitch\0gyr_roll\0gyr_pitch\0gyr_yaw\0mag_heading\0"
     "roll\0pitch\0yaw\0heading\0";
 
-/* sensors: each sensor alone, as in the paper's experiments (eqs. 6-7, 11-12, 13-14) */
+void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float *yaw_deg)
+{
+    PROFILE_MARK(PROFILE_EULER);
+    fusion_euler(&app->fus, roll_deg, pitch_deg, yaw_deg);
+    *yaw_deg = app->dev->has_mag ? angles_wrap360(*yaw_deg + app->calib.decl_deg) : *yaw_deg;
+    PROFILE_MARK(PROFILE_EULER | PROFILE_END);
+}
+
+/* angles: the fused attitude and the compass heading; sensors: each sensor alone, as in the
+ * paper's experiments (eqs. 6-7, 11-12, 13-14) */
 static void record_angles(const app_t *app, bool sensors)
 {
-    float v[6];
+    float v[9];
     angles_accel_roll_pitch(app->rec, &v[0], &v[1]);
     v[5] = heading_of(app, &app->rec[6], v[0], v[1]);
-    static const uint8_t PICK[2][6] PROGMEM = { { 0u, 1u, 5u, 5u, 0u, 0u },
+    memcpy(&v[2], app->gyr_euler_deg, sizeof app->gyr_euler_deg);
+    app_fused_euler(app, &v[6], &v[7], &v[8]);
+    static const uint8_t PICK[2][6] PROGMEM = { { 6u, 7u, 8u, 5u, 0u, 0u },
                                                 { 0u, 1u, 2u, 3u, 4u, 5u } };
-    v[2] = app->gyr_euler_deg[0];
-    v[3] = app->gyr_euler_deg[1];
-    v[4] = app->gyr_euler_deg[2];
     const uint8_t n = sensors ? 6u : 4u;
     for (uint8_t i = 0u; i < n; i++) {
         field(list_name_P(ANGLE_LABELS, (uint8_t)(sensors ? i : 6u + i)), i == 0u);
@@ -700,6 +744,7 @@ void app_tick(app_t *app, uint32_t now_ms)
                            (i < 6u) ? app->gyro_dps[i - 3u] : app->mag_ut[i - 6u];
         app->rec[i] = (n > 0u) ? app->rec[i] / (float)n : last;
     }
+    PROFILE_MARK(PROFILE_RECORD);
     switch (app->stream) {
     case STREAM_ANGLES:
     case STREAM_SENSORS:
@@ -717,5 +762,6 @@ void app_tick(app_t *app, uint32_t now_ms)
     default:
         break;
     }
+    PROFILE_MARK(PROFILE_RECORD | PROFILE_END);
     rec_clear(app);
 }
