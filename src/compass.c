@@ -1,0 +1,151 @@
+/**
+ * @file compass.c
+ * @brief The compass screen. Integer only: the ATmega328P has no FPU, and soft-float sinf
+ * would cost more flash than this whole screen, so the card is turned with a quarter-wave
+ * sine table in flash.
+ *
+ * Angles are tenths of a degree, measured clockwise from the top of the screen (the board's
+ * nose). A point at angle a and radius r is drawn at (cx + r sin a, cy - r cos a).
+ */
+#include "compass.h"
+
+#include <stdbool.h>
+
+/* round(255 * sin(3 deg * i)), i = 0..30. 3-degree steps taken to the nearest entry put a
+ * point of the longest radius (22 px) within 22 * sin(1.5 deg) = 0.6 px of where it belongs,
+ * less than the half pixel of rounding the screen adds anyway; 255 (not 127) as full scale
+ * because r * sin then needs only the high byte of a 16-bit product. */
+static const uint8_t SIN_Q[31] PROGMEM = {
+    0u,   13u,  27u,  40u,  53u,  66u,  79u,  91u,  104u, 116u, 127u,
+    139u, 150u, 160u, 171u, 180u, 190u, 198u, 206u, 214u, 221u,
+    227u, 233u, 238u, 243u, 246u, 249u, 252u, 254u, 255u, 255u,
+};
+
+#define FULL_D10    3600u
+#define HALF_D10    1800u
+#define QUARTER_D10 900u
+#define STEP_D10    30u     /* table step, 3 degrees */
+
+/* round(r * sin(a)) for any a >= 0 in tenths (wrapped here); r <= 255 / 2 keeps r * 255 +
+ * 128 inside uint16_t. The magnitude is rounded before the sign is applied, so the card is
+ * exactly symmetric: a and -a land on mirror-image pixels. */
+static int16_t polar(uint16_t a_d10, uint8_t r)
+{
+    a_d10 %= FULL_D10;
+    const bool neg = a_d10 >= HALF_D10;
+    if (neg) {
+        a_d10 -= HALF_D10;
+    }
+    if (a_d10 > QUARTER_D10) {
+        a_d10 = HALF_D10 - a_d10;
+    }
+    const uint8_t s = PGM_READ_U8(&SIN_Q[(a_d10 + STEP_D10 / 2u) / STEP_D10]);
+    const int16_t m = (int16_t)(((uint16_t)r * s + 128u) >> 8);
+    return neg ? (int16_t)-m : m;
+}
+
+/* Screen column and row of the point at angle a (tenths, >= 0) and radius r. */
+static int16_t rose_x(uint16_t a_d10, uint8_t r)
+{
+    return (int16_t)(COMPASS_CX + polar(a_d10, r));
+}
+
+static int16_t rose_y(uint16_t a_d10, uint8_t r)
+{
+    return (int16_t)(COMPASS_CY - polar((uint16_t)(a_d10 + QUARTER_D10), r));
+}
+
+/* Decimal digits of m written backwards, ending just before p, at least min_digits of them
+ * (zero-padded); returns the first character. Building from the end needs no length pass. */
+static char *digits_before(char *p, uint16_t m, uint8_t min_digits)
+{
+    do {
+        *--p = (char)('0' + m % 10u);
+        m /= 10u;
+        if (min_digits > 0u) {
+            min_digits--;
+        }
+    } while (m != 0u || min_digits != 0u);
+    return p;
+}
+
+/* "<label>" at the panel's left edge and v / 10 as "-12.3" plus a degree sign, right-aligned
+ * on the screen edge so the decimal points of roll and pitch line up. The magnitude is taken
+ * in uint16_t so that INT16_MIN prints too, and the sign is tested on v itself so that -0.5
+ * keeps its minus (v / 10 alone would lose it). */
+static void angle_line(gfx_page_t *pg, int16_t y, const char *label_P, int16_t v)
+{
+    char buf[9];            /* "-3276.8" GFX_STR_DEGREE and the NUL */
+    char *p = &buf[sizeof buf - 1u];
+    *p = '\0';
+    *--p = (char)GFX_CHAR_DEGREE;
+    const uint16_t m = (v < 0) ? (uint16_t)(0u - (uint16_t)v) : (uint16_t)v;
+    *--p = (char)('0' + m % 10u);
+    *--p = '.';
+    p = digits_before(p, (uint16_t)(m / 10u), 1u);
+    if (v < 0) {
+        *--p = '-';
+    }
+    gfx_text_P(pg, COMPASS_PANEL_X, y, label_P, 1u);
+    gfx_text(pg, (int16_t)(GFX_WIDTH - gfx_text_width(p, 1u)), y, p, 1u);
+}
+
+static void status_marks(gfx_page_t *pg, uint8_t flags)
+{
+    gfx_text_P(pg, COMPASS_PANEL_X, COMPASS_STATUS_Y,
+               ((flags & COMPASS_CAL) != 0u) ? PSTR("CAL") : PSTR("UNCAL"), 1u);
+    if ((flags & COMPASS_FAULT) != 0u) {
+        /* white on black: a fault is the one mark that must catch the eye */
+        gfx_text_P(pg, COMPASS_FAULT_X, COMPASS_STATUS_Y, PSTR("!"), 1u);
+        gfx_invert_rect(pg, COMPASS_FAULT_X - 1, COMPASS_STATUS_Y, GFX_FONT_W + 2,
+                        GFX_FONT_H + 1);
+    }
+    if ((flags & COMPASS_STREAM) != 0u) {
+        gfx_text_P(pg, COMPASS_STREAM_X, COMPASS_STATUS_Y, PSTR("S"), 1u);
+    }
+}
+
+/* The card: N/E/S/W upright at their turned positions, and a needle from the centre to north.
+ * north_d10 is the screen angle of north, -heading taken into 0..3599. */
+static void card(gfx_page_t *pg, uint16_t north_d10)
+{
+    static const char LETTERS[4] PROGMEM = { 'N', 'E', 'S', 'W' };
+    char s[2];
+    s[1] = '\0';
+    uint16_t a = north_d10;
+    for (uint8_t k = 0u; k < 4u; k++, a = (uint16_t)(a + QUARTER_D10)) {
+        s[0] = (char)PGM_READ_U8(&LETTERS[k]);
+        /* glyph cell centred on the point: 5 x 7 cell, so 2 columns left and 3 rows up */
+        gfx_text(pg, (int16_t)(rose_x(a, COMPASS_LETTER_R) - 2),
+                 (int16_t)(rose_y(a, COMPASS_LETTER_R) - 3), s, 1u);
+    }
+    gfx_line(pg, COMPASS_CX, COMPASS_CY, rose_x(north_d10, COMPASS_NEEDLE_R),
+             rose_y(north_d10, COMPASS_NEEDLE_R), true);
+    gfx_fill_circle(pg, COMPASS_CX, COMPASS_CY, 2, true);
+}
+
+void compass_scene(gfx_page_t *pg, const compass_view_t *v)
+{
+    gfx_circle(pg, COMPASS_CX, COMPASS_CY, COMPASS_ROSE_R, true);
+    /* lubber mark: the board's nose, fixed at the top of the rose */
+    gfx_vline(pg, COMPASS_CX, COMPASS_CY - COMPASS_ROSE_R + 1, 3, true);
+    status_marks(pg, v->flags);
+    if (v->heading_d10 < 0 || (v->flags & COMPASS_NO_MAG) != 0u) {
+        gfx_text_P(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, PSTR("---"), COMPASS_HDG_SCALE);
+    } else {
+        const uint16_t h = (uint16_t)v->heading_d10 % FULL_D10;
+        card(pg, (uint16_t)(FULL_D10 - h));      /* 1..3600: polar() wraps 3600 to 0 */
+        /* whole degrees, rounded; 359.5 and up rounds to 360, shown as 000 */
+        uint16_t deg = (uint16_t)((h + 5u) / 10u);
+        if (deg >= 360u) {
+            deg = 0u;
+        }
+        char buf[4];
+        buf[3] = '\0';
+        gfx_text(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, digits_before(&buf[3], deg, 3u),
+                 COMPASS_HDG_SCALE);
+        gfx_text_P(pg, COMPASS_DEG_X, COMPASS_HDG_Y, PSTR(GFX_STR_DEGREE), 1u);
+    }
+    angle_line(pg, COMPASS_ROLL_Y, PSTR("R"), v->roll_d10);
+    angle_line(pg, COMPASS_PITCH_Y, PSTR("P"), v->pitch_d10);
+}
