@@ -54,12 +54,18 @@ bus_cycles=$((bus_bytes * 9 * (16 + 2 * 12)))
     printf "%-52s %s\n" "IMU burst per sample: bus time at 400 kHz" "$bus_cycles cycles = $((bus_cycles / 16)) us"
     if [ -n "$fusion_elf" ]; then
         "$sim" --quiet --profile --max-time 10 "$fusion_elf" > "$tmp/fus" 2>&1 || true
+        f_pred=$(awk '$2=="0x06" {print $4}' "$tmp/fus")
+        f_pred_max=$(awk '$2=="0x06" {print $6}' "$tmp/fus")
         f_mag=$(awk '$2=="0x03" {print $4 " (max " $6 ")"}' "$tmp/fus")
+        f_cmag=$(awk '$2=="0x03" {print $4}' "$tmp/fus")
         f_nomag=$(awk '$2=="0x04" {print $4 " (max " $6 ")"}' "$tmp/fus")
         f_euler=$(awk '$2=="0x05" {print $4 " (max " $6 ")"}' "$tmp/fus")
-        printf "%-52s %s\n" "fusion update with magnetometer, mean cycles" "$f_mag"
-        printf "%-52s %s\n" "fusion update without magnetometer, mean cycles" "$f_nomag"
+        printf "%-52s %s\n" "fusion prediction per sample, mean cycles" "$f_pred (max $f_pred_max)"
+        printf "%-52s %s\n" "fusion correction with magnetometer, mean cycles" "$f_mag"
+        printf "%-52s %s\n" "fusion correction without magnetometer, mean cycles" "$f_nomag"
         printf "%-52s %s\n" "fusion quaternion to Euler, mean cycles" "$f_euler"
+        printf "%-52s %s\n" "fusion at 1 kHz + 100 Hz corrections, CPU share" \
+            "$(awk -v p="$f_pred" -v c="$f_cmag" 'BEGIN { printf "%.1f %%", (1000 * p + 100 * c) / 16e6 * 100 }')"
         printf "%-52s %s\n" "fusion code (text of the bench program)" "$(avr-size "$fusion_elf" | awk 'NR==2 {print $1}') bytes"
     fi
 } > "$out"

@@ -14,6 +14,9 @@
  *                      sensor frame (inputs unchanged) and estimates q(sensor -> NED, magnetic
  *                      north); for enu the estimate is mapped with
  *                      q_enu = (0, sqrt 1/2, sqrt 1/2, 0) (x) q_ned before the error.
+ *   --correct-every N  the firmware's two rates: a prediction per sample, a correction every N
+ *                      samples from the mean accelerometer and gyro of those samples and the
+ *                      last field (the board: N = 10 at 1 kHz; default 1 = one rate)
  *   --quat             also print w,x,y,z        --json FILE  errors to FILE, not stderr
  *   --header           skip the first line (automatic when it does not start with a number)
  * Errors (BROAD broad_utils.py): q_err = q_est (x) q_truth^-1, total = 2 acos|w|,
@@ -58,6 +61,7 @@ int main(int argc, char **argv)
     double rate = 0.0, gscale = 1.0, ascale = 1.0;
     bool enu = false, quat = false, skip_header = false;
     const char *json = NULL, *path = NULL;
+    long every = 1;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -99,6 +103,11 @@ int main(int argc, char **argv)
             if (!enu && strcmp(v, "ned") != 0) {
                 die("--frame ned|enu");
             }
+        } else if (strcmp(a, "--correct-every") == 0) {
+            every = arg_long(v);
+            if (every < 1) {
+                die("--correct-every must be 1..63");
+            }
         } else if (strcmp(a, "--json") == 0) {
             json = v;
         } else if (path == NULL && (a[0] != '-' || a[1] == '\0')) {
@@ -124,6 +133,8 @@ int main(int argc, char **argv)
     long lineno = 0, nerr = 0;
     double t_prev = NAN, s_tot = 0.0, s_head = 0.0, s_inc = 0.0;
     const double r = sqrt(0.5);
+    double win[6] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }, win_dt = 0.0;
+    long win_n = 0;
     while (fgets(line, sizeof line, fp) != NULL) {
         lineno++;
         if (strchr(line, '\n') == NULL && !feof(fp)) {
@@ -179,11 +190,40 @@ int main(int argc, char **argv)
             a[k] = (float)(c[acol + k] * ascale);
             m[k] = (mcol >= 0) ? (float)c[mcol + k] : 0.0f;
         }
-        fusion_update(&f, g, a, (mcol >= 0) ? m : NULL, (float)dt);
+        if (every == 1) {
+            fusion_update(&f, g, a, (mcol >= 0) ? m : NULL, (float)dt);
+        } else {
+            /* as src/app.c: window sums, a correction at the window's end, predictions always */
+            for (int k = 0; k < 3; k++) {
+                win[k] += (double)a[k];
+                win[3 + k] += (double)g[k];
+            }
+            win_dt += dt;
+            if (++win_n == every) {
+                float ma[3], mg[3];
+                for (int k = 0; k < 3; k++) {
+                    ma[k] = (float)(win[k] / (double)every);
+                    mg[k] = (float)(win[3 + k] / (double)every);
+                }
+                fusion_correct(&f, mg, ma, (mcol >= 0) ? m : NULL, (float)win_dt, (float)dt);
+                memset(win, 0, sizeof win);
+                win_n = 0;
+                win_dt = 0.0;
+            }
+            float h[3];
+            for (int k = 0; k < 3; k++) {
+                h[k] = (float)((double)g[k] * (M_PI / 360.0) * dt);
+            }
+            fusion_predict(&f, h);
+        }
         float roll, pitch, yaw;
         fusion_euler(&f, &roll, &pitch, &yaw);
         printf("%.4f,%.3f,%.3f,%.3f", t, (double)roll, (double)pitch, (double)yaw);
         double q[4] = { f.q[0], f.q[1], f.q[2], f.q[3] };
+        const double qn = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        for (int k = 0; k < 4; k++) {
+            q[k] = (qn > 0.0) ? q[k] / qn : q[k];  /* between corrections |q| drifts slightly */
+        }
         if (enu) {   /* (0, r, r, 0) (x) q */
             double w = -r * q[1] - r * q[2], x = r * q[0] + r * q[3], y = r * q[0] - r * q[3],
                    z = r * q[2] - r * q[1];
