@@ -376,22 +376,24 @@ static bool acc_name_ok(const char *name)
     return true;
 }
 
-/* roll= pitch= heading= -> 0 1 2 */
+/* roll= pitch= heading= yaw= -> ANG_ROLL ANG_PITCH ANG_HEADING ANG_YAW */
 static int angle_key(const char *k)
 {
-    return strcmp(k, "roll") == 0 ? 0 : strcmp(k, "pitch") == 0 ? 1
-           : strcmp(k, "heading") == 0 ? 2 : -1;
+    return strcmp(k, "roll") == 0 ? ANG_ROLL : strcmp(k, "pitch") == 0 ? ANG_PITCH
+           : strcmp(k, "heading") == 0 ? ANG_HEADING : strcmp(k, "yaw") == 0 ? ANG_YAW : -1;
 }
 
 static int parse_check_angles(scenario_t *s, step_t *st, cursor_t *c, int line, char *err,
                               size_t el)
 {
     static const char usage[] =
-        "check_angles <seconds> roll=<tol> pitch=<tol> heading=<tol> [records=<n>] [into=<name>]";
+        "check_angles <seconds> roll=<tol> pitch=<tol> heading=<tol> [yaw=<tol>] [records=<n>] "
+        "[into=<name>]";
     char w[80];
-    bool have[3] = { false, false, false };
+    bool have[SCN_NANG] = { false, false, false, false };
     st->n = 10;
     st->acc = -1;
+    st->tol[ANG_YAW] = -1.0;
     if (!num_word(c, &st->secs) || st->secs <= 0.0) {
         set_err(err, el, line, "%s", usage);
         return -1;
@@ -431,10 +433,12 @@ static int parse_check_angles(scenario_t *s, step_t *st, cursor_t *c, int line, 
         }
         have[i] = true;
     }
-    if (!have[0] || !have[1] || !have[2]) {
+    if (!have[ANG_ROLL] || !have[ANG_PITCH] || !have[ANG_HEADING]) {
         set_err(err, el, line, "check_angles needs roll=, pitch= and heading= (-1: not checked)");
         return -1;
     }
+    /* yaw= (even -1) measures the fused yaw: only `angles` records have it */
+    st->yaw = have[ANG_YAW];
     return 0;
 }
 
@@ -442,9 +446,10 @@ static int parse_check_rms(scenario_t *s, step_t *st, cursor_t *c, int line, cha
                            size_t el)
 {
     char w[80];
-    st->tol[0] = st->tol[1] = st->tol[2] = -1.0;
+    st->tol[ANG_ROLL] = st->tol[ANG_PITCH] = st->tol[ANG_HEADING] = st->tol[ANG_YAW] = -1.0;
     if (!word(c, w, sizeof(w)) || strchr(w, '=') != NULL) {
-        set_err(err, el, line, "check_rms <name> [roll=<max>] [pitch=<max>] [heading=<max>] [report]");
+        set_err(err, el, line, "check_rms <name> [roll=<max>] [pitch=<max>] [heading=<max>] "
+                "[yaw=<max>] [report]");
         return -1;
     }
     st->acc = acc_index(s, w, false);
@@ -465,9 +470,62 @@ static int parse_check_rms(scenario_t *s, step_t *st, cursor_t *c, int line, cha
         *eq = '\0';
         int i = angle_key(w);
         if (i < 0 || !to_double(eq + 1, &st->tol[i])) {
-            set_err(err, el, line, "check_rms: bad '%s=%s' (roll=, pitch=, heading=; -1: not checked)",
-                    w, eq + 1);
+            set_err(err, el, line, "check_rms: bad '%s=%s' (roll=, pitch=, heading=, yaw=; -1: "
+                    "not checked)", w, eq + 1);
             return -1;
+        }
+        if (i == ANG_YAW) {
+            st->yaw = true;
+        }
+    }
+    return 0;
+}
+
+/* check_drift <from> <to> [roll=<max>] [pitch=<max>] [heading=<max>] [yaw=<max>] [report] */
+static int parse_check_drift(scenario_t *s, step_t *st, cursor_t *c, int line, char *err,
+                             size_t el)
+{
+    static const char usage[] = "check_drift <from> <to> [roll=<max>] [pitch=<max>] "
+                                "[heading=<max>] [yaw=<max>] [report]";
+    char w[80];
+    int *acc[2] = { &st->acc_from, &st->acc };
+    st->tol[ANG_ROLL] = st->tol[ANG_PITCH] = st->tol[ANG_HEADING] = st->tol[ANG_YAW] = -1.0;
+    for (int k = 0; k < 2; k++) {
+        if (!word(c, w, sizeof(w)) || strchr(w, '=') != NULL) {
+            set_err(err, el, line, "%s", usage);
+            return -1;
+        }
+        *acc[k] = acc_index(s, w, false);
+        if (*acc[k] < 0) {
+            set_err(err, el, line, "check_drift: no earlier check_angles ... into=%s", w);
+            return -1;
+        }
+    }
+    if (st->acc == st->acc_from) {
+        set_err(err, el, line, "check_drift needs two different accumulators (%s)", usage);
+        return -1;
+    }
+    while (word(c, w, sizeof(w))) {
+        if (strcmp(w, "report") == 0) {
+            st->report = true;
+            continue;
+        }
+        char *eq = strchr(w, '=');
+        if (eq == NULL) {
+            set_err(err, el, line, "check_drift: expected key=value or report, got '%s'", w);
+            return -1;
+        }
+        *eq = '\0';
+        int i = angle_key(w);
+        double d = 0.0;
+        if (i < 0 || !to_double(eq + 1, &d)) {
+            set_err(err, el, line, "check_drift: bad '%s=%s' (roll=, pitch=, heading=, yaw=; "
+                    "-1: not checked)", w, eq + 1);
+            return -1;
+        }
+        st->tol[i] = d;
+        if (i == ANG_YAW) {
+            st->yaw = true;
         }
     }
     return 0;
@@ -760,6 +818,10 @@ static int parse_step(scenario_t *s, step_t *st, const char *text, int line, cha
     if (strcmp(kw, "check_rms") == 0) {
         st->kind = STEP_CHECK_RMS;
         return parse_check_rms(s, st, &c, line, err, el);
+    }
+    if (strcmp(kw, "check_drift") == 0) {
+        st->kind = STEP_CHECK_DRIFT;
+        return parse_check_drift(s, st, &c, line, err, el);
     }
     if (strcmp(kw, "check_truth") == 0) {
         st->kind = STEP_CHECK_TRUTH;

@@ -32,10 +32,14 @@ static const char *const k_cal_labels[9] = { "ax", "ay", "az", "gx", "gy", "gz",
 static const char *const k_sensor_names[3] = { "acc", "gyro", "mag" };
 static const char *const k_sensor_units[3] = { "m/s^2", "dps", "uT" };
 
-/* angle records: the `sensors` stream's single-sensor angles, else the `angles` stream's */
+/* angle records: the `sensors` stream's single-sensor angles, else the `angles` stream's, in
+ * the order ANG_ROLL, ANG_PITCH, ANG_HEADING, ANG_YAW (the sensors stream has no fused yaw) */
 static const char *const k_sensors_labels[3] = { "acc_roll", "acc_pitch", "mag_heading" };
-static const char *const k_angles_labels[3] = { "roll", "pitch", "heading" };
-static const char *const k_angle_names[3] = { "roll", "pitch", "heading" };
+static const char *const k_angles_labels[SCN_NANG] = { "roll", "pitch", "heading", "yaw" };
+static const char *const k_angle_names[SCN_NANG] = { "roll", "pitch", "heading", "yaw" };
+
+/* above this |pitch| (true or measured) roll, yaw and heading are compared gimbal-free */
+#define GIMBAL_PITCH_DEG 85.0
 
 /* check_truth: the `cal show` replies (body frame) */
 static const char *const k_truth_prefix[3] = { "= cal gyro ", "= cal accel ", "= cal mag " };
@@ -62,19 +66,25 @@ typedef struct {
     double cal_worst_meas[3];
     double cal_worst_truth[3];
     uint64_t cal_worst_t[3];
-    /* check_angles */
+    /* check_angles (index ANG_*) */
     long ang_got;
-    double ang_sum[3];       /* signed errors per angle */
-    double ang_sq[3];
-    double ang_worst[3];     /* |error| */
-    double ang_worst_err[3];
-    double ang_worst_meas[3];
-    double ang_worst_truth[3];
-    uint64_t ang_worst_t[3];
-    const char *ang_worst_label[3];
-    /* check_angles into= accumulators */
-    double acc_sq[SCN_MAX_ACC][3];
+    long ang_gimbal;         /* records compared gimbal-free (near pitch +-90) */
+    double ang_sum[SCN_NANG];    /* signed errors per angle */
+    double ang_sq[SCN_NANG];
+    double ang_worst[SCN_NANG];  /* |error| */
+    double ang_worst_err[SCN_NANG];
+    double ang_worst_meas[SCN_NANG];
+    double ang_worst_truth[SCN_NANG];
+    uint64_t ang_worst_t[SCN_NANG];
+    const char *ang_worst_label[SCN_NANG];
+    bool ang_worst_gimbal[SCN_NANG];
+    bool ang_no_yaw;         /* yaw= asked, but a record without a yaw came */
+    uint64_t ang_no_yaw_line;
+    /* check_angles into= accumulators; yaw has its own count (only records asked for it) */
+    double acc_sq[SCN_MAX_ACC][SCN_NANG];
+    double acc_sum[SCN_MAX_ACC][SCN_NANG];  /* signed, for check_drift */
     long acc_n[SCN_MAX_ACC];
+    long acc_n_yaw[SCN_MAX_ACC];
     /* check_truth */
     bool truth_found[3];
     double truth_meas[3][3];
@@ -173,11 +183,12 @@ static bool cond_reject(void *ctx)
     return false;
 }
 
-/* "ax:1.00,ay:-0.20,..." -> the values of @p labels in their order; false unless the line is a
- * record (label:value pairs separated by commas) holding all of them */
-static bool parse_record(const char *text, const char *const *labels, int n, double *out)
+/* "ax:1.00,ay:-0.20,..." -> the values of those of @p labels the line holds (bit i of the
+ * result: labels[i] found, its value in out[i]); 0 unless the line is a record (label:value pairs
+ * separated by commas) */
+static unsigned parse_fields(const char *text, const char *const *labels, int n, double *out)
 {
-    bool have[16] = { false };
+    unsigned have = 0;
     const char *p = text;
     while (*p != '\0') {
         const char *colon = strchr(p, ':');
@@ -188,27 +199,29 @@ static bool parse_record(const char *text, const char *const *labels, int n, dou
         char *end = NULL;
         double v = strtod(colon + 1, &end);
         if (end == colon + 1) {
-            return false;
+            return 0;
         }
         for (int i = 0; i < n; i++) {
             if (klen == strlen(labels[i]) && strncmp(p, labels[i], klen) == 0) {
                 out[i] = v;
-                have[i] = true;
+                have |= 1u << i;
             }
         }
         p = end;
         if (*p == ',') {
             p++;
         } else if (*p != '\0') {
-            return false;
+            return 0;
         }
     }
-    for (int i = 0; i < n; i++) {
-        if (!have[i]) {
-            return false;
-        }
-    }
-    return true;
+    return have;
+}
+
+/* the values of @p labels in their order; false unless the line is a record holding all */
+static bool parse_record(const char *text, const char *const *labels, int n, double *out)
+{
+    const unsigned all = (1u << n) - 1u;
+    return (parse_fields(text, labels, n, out) & all) == all;
 }
 
 static bool parse_cal_record(const char *text, double out[9])
@@ -228,20 +241,110 @@ static double wrap180(double d)
     return d;
 }
 
-static void angles_account(exec_t *x, const uart_line_t *l, const double meas[3],
-                           const char *const *labels)
+/* quaternion helpers (physics.c keeps its own static) */
+static quat_t q_mul(quat_t a, quat_t b)
+{
+    quat_t r;
+    r.w = a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z;
+    r.x = a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y;
+    r.y = a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x;
+    r.z = a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w;
+    return r;
+}
+
+/* rotation vector (degrees, angle in [0, 180]) of a unit quaternion */
+static void q_rotvec_deg(quat_t q, double v[3])
+{
+    if (q.w < 0.0) {
+        q.w = -q.w;
+        q.x = -q.x;
+        q.y = -q.y;
+        q.z = -q.z;
+    }
+    double s = sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+    double k = s > 1e-12 ? 2.0 * atan2(s, q.w) / s : 2.0;
+    k *= 180.0 / M_PI;
+    v[0] = q.x * k;
+    v[1] = q.y * k;
+    v[2] = q.z * k;
+}
+
+/*
+ * Near pitch +-90 the Euler angles roll and yaw (or heading) are not separately defined: at
+ * pitch +90 the attitude depends only on yaw - roll, at -90 only on yaw + roll, and near it a
+ * small tilt error moves them by up to 1/cos(pitch) times as much. There the attitude the
+ * record describes, q_m = q(roll, pitch, third) with third = its yaw or heading, is compared
+ * with the truth q_t as a rotation: the error rotation E = q_t^-1 q_m (body frame), its rotation
+ * vector e (deg). roll's error is e's component about the body x axis (the nose), the third
+ * angle's the component of R(q_t) e about the NED vertical (down). An error in roll alone gives
+ * exactly that roll error (and -sin(pitch) times it as yaw error: near the vertical a turn about
+ * the nose is a turn about the vertical), an error in yaw alone exactly that yaw error; both stay
+ * within |e|, and they are 0 for any split of roll and yaw that describes the right attitude.
+ */
+static void gimbal_free_errors(quat_t q_t, double roll_m, double pitch_m, double third_m,
+                               double *roll_err, double *third_err)
+{
+    quat_t q_m = quat_from_euler_deg(roll_m, pitch_m, third_m);
+    quat_t q_ti = { q_t.w, -q_t.x, -q_t.y, -q_t.z };
+    double e_body[3];
+    double e_ned[3];
+    q_rotvec_deg(q_mul(q_ti, q_m), e_body);
+    quat_rotate(q_t, e_body, e_ned);
+    if (roll_err != NULL) {
+        *roll_err = e_body[0];
+    }
+    *third_err = e_ned[2];
+}
+
+/*
+ * One record: meas[] by ANG_* (ANG_YAW valid only if @p has_yaw). The truth: roll and pitch of
+ * the orientation, its yaw from true north (0..360) for both heading and yaw (the firmware
+ * corrects both by its declination). Errors record minus truth, wrapped into (-180, 180];
+ * gimbal-free near pitch +-90 (above).
+ */
+static void angles_account(exec_t *x, const uart_line_t *l, const double meas[SCN_NANG],
+                           bool has_yaw, const char *const *labels)
 {
     phys_truth_t t;
-    double truth[3];
+    double truth[SCN_NANG];
+    double err[SCN_NANG];
     physics_truth(x->b->phys, l->t_ns, &t);
-    /* yaw from true north, 0..360: the true heading */
-    quat_to_euler_deg(t.q, &truth[0], &truth[1], &truth[2]);
-    for (int i = 0; i < 3; i++) {
-        double e = isfinite(meas[i]) ? wrap180(meas[i] - truth[i]) : HUGE_VAL;
+    quat_to_euler_deg(t.q, &truth[ANG_ROLL], &truth[ANG_PITCH], &truth[ANG_HEADING]);
+    truth[ANG_YAW] = truth[ANG_HEADING];
+    const bool use_yaw = x->st->yaw;  /* has_yaw is sure then (cond_check_angles) */
+    const int nang = use_yaw ? SCN_NANG : ANG_YAW;
+    bool finite = true;
+    for (int i = 0; i < SCN_NANG; i++) {
+        if (i == ANG_YAW && !has_yaw) {
+            err[i] = 0.0;
+            continue;
+        }
+        finite = finite && isfinite(meas[i]);
+        err[i] = isfinite(meas[i]) ? wrap180(meas[i] - truth[i]) : HUGE_VAL;
+    }
+    const bool gimbal = finite && (fabs(truth[ANG_PITCH]) > GIMBAL_PITCH_DEG
+                                   || fabs(meas[ANG_PITCH]) > GIMBAL_PITCH_DEG);
+    if (gimbal) {
+        /* roll from the record's full attitude: with its yaw if it has one, else its heading
+         * (the sensors stream: mag_heading is computed from acc_roll and acc_pitch) */
+        if (has_yaw) {
+            gimbal_free_errors(t.q, meas[ANG_ROLL], meas[ANG_PITCH], meas[ANG_YAW],
+                               &err[ANG_ROLL], &err[ANG_YAW]);
+            gimbal_free_errors(t.q, meas[ANG_ROLL], meas[ANG_PITCH], meas[ANG_HEADING], NULL,
+                               &err[ANG_HEADING]);
+        } else {
+            gimbal_free_errors(t.q, meas[ANG_ROLL], meas[ANG_PITCH], meas[ANG_HEADING],
+                               &err[ANG_ROLL], &err[ANG_HEADING]);
+        }
+        x->ang_gimbal++;
+    }
+    for (int i = 0; i < nang; i++) {
+        const double e = err[i];
         x->ang_sum[i] += e;
         x->ang_sq[i] += e * e;
         if (x->st->acc >= 0) {
             x->acc_sq[x->st->acc][i] += e * e;
+            x->acc_sum[x->st->acc][i] += e;
         }
         if (fabs(e) > x->ang_worst[i] || x->ang_got == 0) {
             x->ang_worst[i] = fabs(e);
@@ -250,10 +353,14 @@ static void angles_account(exec_t *x, const uart_line_t *l, const double meas[3]
             x->ang_worst_truth[i] = truth[i];
             x->ang_worst_t[i] = l->t_ns;
             x->ang_worst_label[i] = labels[i];
+            x->ang_worst_gimbal[i] = gimbal;
         }
     }
     if (x->st->acc >= 0) {
         x->acc_n[x->st->acc]++;
+        if (use_yaw) {
+            x->acc_n_yaw[x->st->acc]++;
+        }
     }
     x->ang_got++;
 }
@@ -264,14 +371,26 @@ static bool cond_check_angles(void *ctx)
     uint64_t end = uart_bridge_line_end(x->b->uart);
     for (; x->scan < end && x->ang_got < x->st->n; x->scan++) {
         const uart_line_t *l = uart_bridge_line(x->b->uart, x->scan);
-        double meas[3];
+        double meas[SCN_NANG];
+        unsigned have;
         if (l == NULL) {
             continue;
         }
         if (parse_record(l->text, k_sensors_labels, 3, meas)) {
-            angles_account(x, l, meas, k_sensors_labels);
-        } else if (parse_record(l->text, k_angles_labels, 3, meas)) {
-            angles_account(x, l, meas, k_angles_labels);
+            if (x->st->yaw) {
+                x->ang_no_yaw = true;  /* a sensors record has no fused yaw to check */
+                x->ang_no_yaw_line = x->scan;
+                return true;
+            }
+            angles_account(x, l, meas, false, k_sensors_labels);
+        } else if (((have = parse_fields(l->text, k_angles_labels, SCN_NANG, meas)) & 7u) == 7u) {
+            const bool has_yaw = (have & (1u << ANG_YAW)) != 0;
+            if (x->st->yaw && !has_yaw) {
+                x->ang_no_yaw = true;
+                x->ang_no_yaw_line = x->scan;
+                return true;
+            }
+            angles_account(x, l, meas, has_yaw, k_angles_labels);
         }
     }
     return x->ang_got >= x->st->n;
@@ -416,6 +535,8 @@ static int exec_check_angles(exec_t *x, const step_t *st, uint64_t t0)
 {
     x->scan = uart_bridge_line_end(x->b->uart);
     x->ang_got = 0;
+    x->ang_gimbal = 0;
+    x->ang_no_yaw = false;
     memset(x->ang_sum, 0, sizeof(x->ang_sum));
     memset(x->ang_sq, 0, sizeof(x->ang_sq));
     memset(x->ang_worst, 0, sizeof(x->ang_worst));
@@ -423,26 +544,51 @@ static int exec_check_angles(exec_t *x, const step_t *st, uint64_t t0)
     if (rc != EXEC_OK) {
         return rc;
     }
+    if (x->ang_no_yaw) {
+        const uart_line_t *l = uart_bridge_line(x->b->uart, x->ang_no_yaw_line);
+        return exec_fail(x, "check_angles: yaw= asked, but the record at %.6f s has no fused "
+                         "yaw (only `angles` records roll,pitch,yaw,heading have one; this is "
+                         "%s): %s", l != NULL ? (double)l->t_ns / 1e9 : 0.0,
+                         l != NULL && strstr(l->text, "acc_roll") != NULL
+                             ? "a `sensors` record: use `stream angles`" : "an angles record "
+                             "without yaw", l != NULL ? l->text : "?");
+    }
     if (x->ang_got < st->n) {
         return exec_fail(x, "check_angles: %ld of %ld angle records (angles or sensors stream) "
                          "within %.3g s", x->ang_got, st->n, st->secs);
     }
     const double n = (double)x->ang_got;
+    char yaw_part[80] = "";
+    char gimbal_part[96] = "";
+    if (st->yaw) {
+        snprintf(yaw_part, sizeof(yaw_part), "yaw %.3f/%.3f/%.2f, ", x->ang_sum[ANG_YAW] / n,
+                 sqrt(x->ang_sq[ANG_YAW] / n), x->ang_worst[ANG_YAW]);
+    }
+    if (x->ang_gimbal != 0) {
+        snprintf(gimbal_part, sizeof(gimbal_part), " (%ld near pitch +-90: roll, %sheading "
+                 "gimbal-free)", x->ang_gimbal, st->yaw ? "yaw, " : "");
+    }
     board_note(x->b, "check_angles: %ld records, error mean/rms/max roll %.3f/%.3f/%.2f, "
-               "pitch %.3f/%.3f/%.2f, heading %.3f/%.3f/%.2f deg", x->ang_got,
+               "pitch %.3f/%.3f/%.2f, %sheading %.3f/%.3f/%.2f deg%s", x->ang_got,
                x->ang_sum[0] / n, sqrt(x->ang_sq[0] / n), x->ang_worst[0],
-               x->ang_sum[1] / n, sqrt(x->ang_sq[1] / n), x->ang_worst[1],
-               x->ang_sum[2] / n, sqrt(x->ang_sq[2] / n), x->ang_worst[2]);
-    char why[600] = "";
+               x->ang_sum[1] / n, sqrt(x->ang_sq[1] / n), x->ang_worst[1], yaw_part,
+               x->ang_sum[2] / n, sqrt(x->ang_sq[2] / n), x->ang_worst[2], gimbal_part);
+    static const int order[SCN_NANG] = { ANG_ROLL, ANG_PITCH, ANG_YAW, ANG_HEADING };
+    char why[800] = "";
     size_t used = 0;
-    for (int i = 0; i < 3 && used < sizeof(why); i++) {
+    for (int k = 0; k < SCN_NANG && used < sizeof(why); k++) {
+        const int i = order[k];
+        if (i == ANG_YAW && !st->yaw) {
+            continue;
+        }
         if (st->tol[i] >= 0.0 && !(x->ang_worst[i] <= st->tol[i])) {
             used += (size_t)snprintf(why + used, sizeof(why) - used,
-                                     "%s%s error %.3f deg > %g (%s=%.2f, truth %.3f at %.6f s)",
+                                     "%s%s error %.3f deg > %g (%s=%.2f, truth %.3f at %.6f s%s)",
                                      used != 0 ? "; " : "", k_angle_names[i],
                                      x->ang_worst_err[i], st->tol[i], x->ang_worst_label[i],
                                      x->ang_worst_meas[i], x->ang_worst_truth[i],
-                                     (double)x->ang_worst_t[i] / 1e9);
+                                     (double)x->ang_worst_t[i] / 1e9,
+                                     x->ang_worst_gimbal[i] ? ", gimbal-free" : "");
         }
     }
     if (used != 0) {
@@ -459,18 +605,34 @@ static int exec_check_rms(exec_t *x, const step_t *st)
     if (n == 0) {
         return exec_fail(x, "check_rms %s: no records accumulated yet", name);
     }
-    double rms[3];
-    for (int i = 0; i < 3; i++) {
-        rms[i] = sqrt(x->acc_sq[a][i] / (double)n);
+    const long n_yaw = x->acc_n_yaw[a];
+    double rms[SCN_NANG];
+    for (int i = 0; i < SCN_NANG; i++) {
+        const long ni = i == ANG_YAW ? n_yaw : n;
+        rms[i] = ni > 0 ? sqrt(x->acc_sq[a][i] / (double)ni) : 0.0;
     }
-    board_note(x->b, "rms %s: roll %.3f pitch %.3f heading %.3f deg over %ld records", name,
-               rms[0], rms[1], rms[2], n);
+    if (n_yaw == 0) {
+        board_note(x->b, "rms %s: roll %.3f pitch %.3f heading %.3f deg over %ld records", name,
+                   rms[0], rms[1], rms[2], n);
+    } else {
+        char yaw_n[48] = "";
+        if (n_yaw != n) {
+            snprintf(yaw_n, sizeof(yaw_n), " (yaw over %ld)", n_yaw);
+        }
+        board_note(x->b, "rms %s: roll %.3f pitch %.3f yaw %.3f heading %.3f deg over %ld "
+                   "records%s", name, rms[ANG_ROLL], rms[ANG_PITCH], rms[ANG_YAW],
+                   rms[ANG_HEADING], n, yaw_n);
+    }
     if (st->report) {
         return EXEC_OK;
     }
+    if (st->tol[ANG_YAW] >= 0.0 && n_yaw == 0) {
+        return exec_fail(x, "check_rms %s: yaw= asked, but no yaw was accumulated into %s (only "
+                         "check_angles ... yaw= on the `angles` stream measures it)", name, name);
+    }
     char why[300] = "";
     size_t used = 0;
-    for (int i = 0; i < 3 && used < sizeof(why); i++) {
+    for (int i = 0; i < SCN_NANG && used < sizeof(why); i++) {
         if (st->tol[i] >= 0.0 && !(rms[i] <= st->tol[i])) {
             used += (size_t)snprintf(why + used, sizeof(why) - used, "%s%s rms %.3f deg > %g",
                                      used != 0 ? "; " : "", k_angle_names[i], rms[i],
@@ -479,6 +641,56 @@ static int exec_check_rms(exec_t *x, const step_t *st)
     }
     if (used != 0) {
         return exec_fail(x, "check_rms %s: %s over %ld records", name, why, n);
+    }
+    return EXEC_OK;
+}
+
+/* the change of the mean error from one accumulated window to a later one: a drift */
+static int exec_check_drift(exec_t *x, const step_t *st)
+{
+    const int a = st->acc_from;
+    const int b = st->acc;
+    const char *na = x->s->acc_name[a];
+    const char *nb = x->s->acc_name[b];
+    if (x->acc_n[a] == 0 || x->acc_n[b] == 0) {
+        return exec_fail(x, "check_drift %s -> %s: nothing accumulated yet into %s", na, nb,
+                         x->acc_n[a] == 0 ? na : nb);
+    }
+    const bool have_yaw = x->acc_n_yaw[a] > 0 && x->acc_n_yaw[b] > 0;
+    if (st->tol[ANG_YAW] >= 0.0 && !have_yaw) {
+        return exec_fail(x, "check_drift %s -> %s: yaw= asked, but no yaw was accumulated into "
+                         "%s (only check_angles ... yaw= on the `angles` stream measures it)", na,
+                         nb, x->acc_n_yaw[a] == 0 ? na : nb);
+    }
+    double d[SCN_NANG];
+    for (int i = 0; i < SCN_NANG; i++) {
+        const long n_a = i == ANG_YAW ? x->acc_n_yaw[a] : x->acc_n[a];
+        const long n_b = i == ANG_YAW ? x->acc_n_yaw[b] : x->acc_n[b];
+        d[i] = n_a > 0 && n_b > 0
+               ? wrap180(x->acc_sum[b][i] / (double)n_b - x->acc_sum[a][i] / (double)n_a) : 0.0;
+    }
+    char yaw_part[32] = "";
+    if (have_yaw) {
+        snprintf(yaw_part, sizeof(yaw_part), " yaw %+.3f", d[ANG_YAW]);
+    }
+    board_note(x->b, "drift %s -> %s: roll %+.3f pitch %+.3f%s heading %+.3f deg (mean error "
+               "over %ld records minus that over %ld)", na, nb, d[ANG_ROLL], d[ANG_PITCH],
+               yaw_part, d[ANG_HEADING], x->acc_n[b], x->acc_n[a]);
+    if (st->report) {
+        return EXEC_OK;
+    }
+    static const int order[SCN_NANG] = { ANG_ROLL, ANG_PITCH, ANG_YAW, ANG_HEADING };
+    char why[300] = "";
+    size_t used = 0;
+    for (int k = 0; k < SCN_NANG && used < sizeof(why); k++) {
+        const int i = order[k];
+        if (st->tol[i] >= 0.0 && !(fabs(d[i]) <= st->tol[i])) {
+            used += (size_t)snprintf(why + used, sizeof(why) - used, "%s%s drift %+.3f deg > %g",
+                                     used != 0 ? "; " : "", k_angle_names[i], d[i], st->tol[i]);
+        }
+    }
+    if (used != 0) {
+        return exec_fail(x, "check_drift %s -> %s: %s", na, nb, why);
     }
     return EXEC_OK;
 }
@@ -711,6 +923,8 @@ static int exec_step(exec_t *x, const step_t *st, size_t *next)
         return exec_check_angles(x, st, t0);
     case STEP_CHECK_RMS:
         return exec_check_rms(x, st);
+    case STEP_CHECK_DRIFT:
+        return exec_check_drift(x, st);
     case STEP_CHECK_TRUTH:
         return exec_check_truth(x, st, t0);
     case STEP_FAULT:

@@ -31,6 +31,7 @@ typedef enum {
     STEP_CHECK_CAL,
     STEP_CHECK_ANGLES,
     STEP_CHECK_RMS,
+    STEP_CHECK_DRIFT,
     STEP_CHECK_TRUTH,
     STEP_TUMBLE,
     STEP_FAULT,
@@ -59,6 +60,11 @@ typedef enum {
 #define SCN_MAX_ACC 8        /* named accumulators of check_angles into=<name> */
 #define SCN_ACC_NAME 32
 
+/* check_angles / check_rms: the angles compared, index into step_t tol. roll, pitch and
+ * heading keep the indices 0..2 they always had; yaw (the fused attitude's yaw, `angles` stream
+ * only) is optional */
+enum { ANG_ROLL = 0, ANG_PITCH, ANG_HEADING, ANG_YAW, SCN_NANG };
+
 /* check_truth: which calibration value (index into step_t tol) */
 enum { TRUTH_GYRO = 0, TRUTH_ACCEL, TRUTH_MAG };
 
@@ -67,13 +73,16 @@ typedef struct {
     int line;
     double secs;             /* duration or time-out */
     double v[3];             /* angles, rates, field, acceleration */
-    double tol[3];           /* check_cal: acc, gyro, mag: every error; check_angles,
-                                check_rms: roll, pitch, heading (< 0 = not checked);
-                                check_truth: gyro, accel, mag (< 0 = not asked) */
+    double tol[SCN_NANG];    /* check_cal: acc, gyro, mag: every error; check_angles,
+                                check_rms: roll, pitch, heading, yaw (ANG_*; < 0 = not
+                                checked); check_truth: gyro, accel, mag (< 0 = not asked) */
     double mean_tol[3];      /* check_cal: signed mean error per component; < 0 = off */
     long n;                  /* records, loop count, cut count, nack n, clocks, tumble seed */
-    int acc;                 /* check_angles into= / check_rms: accumulator, -1 = none */
+    int acc;                 /* check_angles into= / check_rms / check_drift (the later
+                                window): accumulator, -1 = none */
+    int acc_from;            /* check_drift: the earlier window's accumulator */
     bool report;             /* check_rms: print only */
+    bool yaw;                /* check_angles, check_rms, check_drift: yaw= given */
     int axis;
     phys_frame_t frame;
     bool nowait;
