@@ -28,7 +28,7 @@ typedef struct {
 /** @brief Identity calibration, no declination. */
 void calib_identity(calib_t *c);
 
-/** @brief out = M * (in - offset). */
+/** @brief out = M * (in - offset); @p out may be @p in. */
 void calib_apply(const float offset[3], const float m[3][3], const float in[3], float out[3]);
 
 /** @brief Apply each sensor's part of @p c in place (body frame SI values). */

@@ -98,7 +98,6 @@ typedef struct {
  * Treat as opaque. */
 typedef struct {
     mag_fit_t *fit;
-    mag_fit_config_t cfg;
     mag_fit_status_t status;
     uint8_t phase;
     uint8_t idx;
@@ -116,21 +115,24 @@ typedef struct {
                             a b c d e f g h i (normalised coordinates), l[54] as the mean
                             squared algebraic residual */
         struct {
-            float a[3][3]; /**< A (over l[0..44]: the solution and the residual stay) */
-            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
-                                frame T from the begin to the frame change), then scratch */
-            float g[3][3]; /**< adjugate, then the covariance product */
-            float h[3][3]; /**< adjugate, covariance */
-            float mu[3];   /**< centre in the sensor frame (frame change), then mean of the
-                                normalised coordinates */
+            /* over l[0..43] (the solution and the residual stay); the scalars first, so that
+               they lie within the AVR's 6-bit load displacement from the solver */
             float gamma;   /**< 1 + c'^T A c' */
             float d;       /**< det A */
             float dy;      /**< det Y */
             float dz;      /**< det T (frame change), then det Z */
             float lam;     /**< smallest eigenvalue, Newton iterate */
+            float mu[3];   /**< centre in the sensor frame (frame change), then mean of the
+                                normalised coordinates */
+            float a[3][3]; /**< A */
+            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
+                                frame T from the begin to the frame change), then scratch */
+            float g[3][3]; /**< adjugate, then the covariance product */
+            float h[3][3]; /**< adjugate, covariance */
         } e;
     } u;
     mag_fit_result_t res;
+    mag_fit_config_t cfg;  /**< read by the begin and the gates only: last */
 } mag_fit_solver_t;
 
 /** @brief Default gates: 500 samples, 60 % bins, 40 % spread, residual 10 %, field 15..100 uT
@@ -193,6 +195,26 @@ const mag_fit_result_t *mag_fit_solve_result(const mag_fit_solver_t *sv);
  * coverage_pct above the gate came from the spread). Not a calibration unless the status is OK.
  */
 const mag_fit_result_t *mag_fit_solve_figures(const mag_fit_solver_t *sv);
+
+/* 3 x 3 helpers of the solve, shared with the accelerometer calibration (cal_proc.c) and the
+ * calibration model (calib.c): one copy of each in the firmware. Only + - * are used, so host
+ * and AVR give the same bits. */
+
+/**
+ * @brief Strided dot product: sum over k < n of a[k sa] b[k sb], accumulated from 0.0f in
+ * order of k (so a row times a vector gives exactly m0 v0 + m1 v1 + m2 v2).
+ */
+float mag_fit_dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t sb);
+
+/** @brief v[k] *= c for k < n (a matrix or vector scaled in place). */
+void mag_fit_scale(float *v, uint8_t n, float c);
+
+/**
+ * @brief Adjugate of a 3 x 3 matrix: @p out = adj(m), so m^-1 = adj / det (a symmetric m gives a
+ * bitwise symmetric adjugate). @p out must not alias @p m.
+ * @return det m (row 0 of m times column 0 of the adjugate)
+ */
+float mag_fit_adj3(const float m[3][3], float out[3][3]);
 
 #ifndef __AVR__
 /* Host and tests only (the AVR build leaves them out: mag_fit_solve() needs a whole

@@ -13,6 +13,15 @@
 #include "profile.h"
 #include "term.h"
 
+/* Out of line and not cloned for the one calp_t of the firmware: with -flto, gcc otherwise
+ * makes a copy of a function bound to the global's address (a ".constprop" clone), and every
+ * field access then is a 4-byte lds/sts instead of a 2-byte ldd/std through the pointer. */
+#if defined(__GNUC__) && !defined(__clang__)
+#define KEEP_PTR __attribute__((noinline, noclone))
+#else
+#define KEEP_PTR
+#endif
+
 /* The magnetometer part of calib_t and a fit result share a layout: offset/centre, matrix,
  * field strength, 13 floats one after the other. */
 #define MAG_FLOATS 13u
@@ -200,29 +209,36 @@ static calp_event_t finish(calp_t *p)
 
 /* ------------------------------------------------------------------ stillness */
 
-/* A block ended: is it still? (std of each axis and drift of the mean below the thresholds) */
-static bool block_is_still(calp_block_t *b)
+/* One sensor of a block that ended: is the standard deviation of each axis and the drift of
+ * the mean against the previous block below the thresholds? @p sum holds the 3 sums and then
+ * the 3 sums of squares; @p prev the previous means (replaced by these); @p var_max is the
+ * squared standard deviation threshold. Pointer walks: see vec_add. */
+static NOINLINE bool sensor_is_still(const float *sum, float *prev, float inv_n, bool have_prev,
+                                     float var_max, float drift_max)
 {
     bool still = true;
-    const float inv_n = 1.0f / (float)b->n;
     for (uint8_t i = 0u; i < 3u; i++) {
-        const float gm = b->g_sum[i] * inv_n;
-        const float am = b->a_sum[i] * inv_n;
-        const float gv = b->g_sq[i] * inv_n - gm * gm;
-        const float av = b->a_sq[i] * inv_n - am * am;
-        if (gv > CALP_STILL_GYRO_DPS * CALP_STILL_GYRO_DPS ||
-            av > CALP_STILL_ACC_MPS2 * CALP_STILL_ACC_MPS2) {
+        const float m = sum[0] * inv_n;
+        const float var = sum[3] * inv_n - m * m;
+        sum++;
+        if (var > var_max || (have_prev && absf(m - *prev) > drift_max)) {
             still = false;
         }
-        if (b->have_prev && (absf(gm - b->g_prev[i]) > CALP_DRIFT_GYRO_DPS ||
-                             absf(am - b->a_prev[i]) > CALP_DRIFT_ACC_MPS2)) {
-            still = false;
-        }
-        b->g_prev[i] = gm;
-        b->a_prev[i] = am;
+        *prev++ = m;
     }
-    b->have_prev = true;
     return still;
+}
+
+/* A block ended: is it still? (both sensors; the previous means are updated for both) */
+static bool block_is_still(calp_block_t *b)
+{
+    const float inv_n = 1.0f / (float)b->n;
+    const bool g = sensor_is_still(b->g_sum, b->g_prev, inv_n, b->have_prev,
+                                   CALP_STILL_GYRO_DPS * CALP_STILL_GYRO_DPS, CALP_DRIFT_GYRO_DPS);
+    const bool a = sensor_is_still(b->a_sum, b->a_prev, inv_n, b->have_prev,
+                                   CALP_STILL_ACC_MPS2 * CALP_STILL_ACC_MPS2, CALP_DRIFT_ACC_MPS2);
+    b->have_prev = true;
+    return g && a;
 }
 
 /* ------------------------------------------------------------------ gyro */
@@ -257,28 +273,11 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const cal
 
 /* ------------------------------------------------------------------ accelerometer */
 
-/* 3x3 inverse: the adjugate by cyclic cofactors, over the determinant; false when the
- * determinant is below 0.5 (no accelerometer has scales that small). */
-static bool inv3(float s[3][3], float m[3][3])
+/* |v| < lim, false for NaN: the sanity tests of the accelerometer solution (one copy of the
+ * float compare instead of one per test). */
+static NOINLINE bool is_within(float v, float lim)
 {
-    for (uint8_t i = 0u; i < 3u; i++) {
-        for (uint8_t j = 0u; j < 3u; j++) {
-            const uint8_t r0 = (uint8_t)((j + 1u) % 3u);
-            const uint8_t r1 = (uint8_t)((j + 2u) % 3u);
-            const uint8_t c0 = (uint8_t)((i + 1u) % 3u);
-            const uint8_t c1 = (uint8_t)((i + 2u) % 3u);
-            m[i][j] = s[r0][c0] * s[r1][c1] - s[r0][c1] * s[r1][c0];
-        }
-    }
-    const float d = s[0][0] * m[0][0] + s[0][1] * m[1][0] + s[0][2] * m[2][0];
-    if (!(absf(d) > 0.5f)) {
-        return false;
-    }
-    const float inv = 1.0f / d;
-    for (uint8_t i = 0u; i < 9u; i++) {
-        (&m[0][0])[i] *= inv;
-    }
-    return true;
+    return absf(v) < lim;
 }
 
 bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
@@ -286,32 +285,38 @@ bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
     /* Face j+ (body axis j down) sees f = -g e_j, face j- sees +g e_j. With raw = S f + b:
      * column j of S = (raw_j- - raw_j+) / 2g, and b = (raw_j+ + raw_j-) / 2 from every pair
      * (averaged). Eqs. 15-16 of the paper are the diagonal of this; the off-diagonal terms are
-     * the cross-axis (misalignment) terms. */
+     * the cross-axis (misalignment) terms. Row i of S and offset i come from component i of
+     * the faces: a pointer walk down that column of mean (face j+ at 6 j, j- at 6 j + 3). */
     float s[3][3];
+    float *sr = &s[0][0];
     for (uint8_t i = 0u; i < 3u; i++) {
-        offset[i] = 0.0f;
-    }
-    for (uint8_t j = 0u; j < 3u; j++) {
-        const float *plus = mean[2u * j];
-        const float *minus = mean[2u * j + 1u];
-        for (uint8_t i = 0u; i < 3u; i++) {
-            s[i][j] = (minus[i] - plus[i]) * (0.5f / IMU_G_MPS2);
-            offset[i] += (plus[i] + minus[i]) * (0.5f / 3.0f);
-        }
-    }
-    for (uint8_t i = 0u; i < 3u; i++) {
-        if (!(absf(offset[i]) < 3.0f)) {
-            return false;  /* 300 mg: no real accelerometer, or the faces were not still */
-        }
+        const float *f = &mean[0][i];
+        float b = 0.0f;
         for (uint8_t j = 0u; j < 3u; j++) {
-            const float lim = (i == j) ? 0.2f : 0.1f;
-            const float v = (i == j) ? s[i][j] - 1.0f : s[i][j];
-            if (!(absf(v) < lim)) {
-                return false;  /* scale off by 20 %, or faces not square to each other */
+            const float plus = f[0];
+            const float minus = f[3];
+            f += 6;
+            const float v = (minus - plus) * (0.5f / IMU_G_MPS2);
+            *sr++ = v;
+            b += (plus + minus) * (0.5f / 3.0f);
+            /* scale off by 20 %, or faces not square to each other */
+            if (!((i == j) ? is_within(v - 1.0f, 0.2f) : is_within(v, 0.1f))) {
+                return false;
             }
         }
+        offset[i] = b;
+        if (!is_within(b, 3.0f)) {
+            return false;  /* 300 mg: no real accelerometer, or the faces were not still */
+        }
     }
-    return inv3(s, m);
+    /* M = S^-1 = adj S / det S; |det S| must exceed 0.5 (no accelerometer has scales that
+     * small): is_within(0.5, |d|) is 0.5 < |d|, false for NaN */
+    const float d = mag_fit_adj3((const float(*)[3])s, m);
+    if (!is_within(0.5f, absf(d))) {
+        return false;
+    }
+    mag_fit_scale(&m[0][0], 9u, 1.0f / d);
+    return true;
 }
 
 /* Face of a still specific-force vector: 0..5, or -1 if no axis is within 10 degrees of
@@ -325,7 +330,7 @@ static int8_t face_of(const float f[3], float *off_deg)
         }
     }
     /* angle between the force and axis k: atan2(|f across k|, |f along k|) */
-    const float across = (float)sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2] - f[k] * f[k]);
+    const float across = (float)sqrtf(mag_fit_dot(f, f, 3u, 1u, 1u) - f[k] * f[k]);
     *off_deg = (float)atan2f(across, absf(f[k])) * 57.29578f;
     if (*off_deg > CALP_FACE_MAX_DEG) {
         return -1;
@@ -359,7 +364,7 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
     for (uint8_t f = 0u; f < 6u; f++) {
         float c[3];
         calib_apply(offset, out->accel_m, p->u.accel.mean[f], c);
-        v[f] = ((float)sqrtf(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) - IMU_G_MPS2) *
+        v[f] = ((float)sqrtf(mag_fit_dot(c, c, 3u, 1u, 1u)) - IMU_G_MPS2) *
                (1000.0f / IMU_G_MPS2);
     }
     term_puts_P(PSTR(" residual_mg="));
@@ -419,7 +424,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
 
 /* ------------------------------------------------------------------ magnetometer */
 
-void calp_feed_mag(calp_t *p, const int16_t counts[3])
+NOINLINE void calp_feed_mag(calp_t *p, const int16_t counts[3])
 {
     if (p->sensor != CALP_MAG || p->u.mag.solving) {
         return;
@@ -487,7 +492,10 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
     return finish(p);
 }
 
-static calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal, calib_t *out)
+/* Out of line: its locals (a config and the 3 x 3 frame) would else enlarge calp_feed's frame
+ * past the reach of the short loads. */
+static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal,
+                                      calib_t *out)
 {
     if (p->u.mag.solving) {
         PROFILE_MARK(PROFILE_MAG_SOLVE);
@@ -543,8 +551,8 @@ static NOINLINE void block_add(float *sum, const float *v)
     }
 }
 
-calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32_t now_ms,
-                       const calib_t *cal, calib_t *out)
+KEEP_PTR calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3],
+                                uint32_t now_ms, const calib_t *cal, calib_t *out)
 {
     if (p->sensor == CALP_IDLE) {
         if (p->next != CALP_IDLE) {

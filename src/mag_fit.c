@@ -42,11 +42,18 @@
 
 #include "pgm.h"
 
-/* Size matters more than speed here: keep the shared helpers out of line. */
+/* Size matters more than speed here: keep the shared helpers out of line. KEEP_PTR also stops
+ * gcc -flto from cloning a function for the firmware's one solver (a ".constprop" clone turns
+ * every field access into a 4-byte absolute lds/sts instead of a 2-byte ldd/std). */
 #if defined(__GNUC__)
 #define NOINLINE __attribute__((noinline))
 #else
 #define NOINLINE
+#endif
+#if defined(__GNUC__) && !defined(__clang__)
+#define KEEP_PTR __attribute__((noinline, noclone))
+#else
+#define KEEP_PTR
 #endif
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -55,6 +62,9 @@
 
 /* The accumulator's SRAM budget (C99 has no static assert: a negative array size fails). */
 typedef char mag_fit_size_check[(sizeof(mag_fit_t) <= 340u) ? 1 : -1];
+/* The solve's e part must end before l[45]: the solution l[45..53] and residual l[54] stay. */
+typedef char mag_fit_e_check[(offsetof(mag_fit_solver_t, u.e.h[2][2]) <
+                              offsetof(mag_fit_solver_t, u.l[45])) ? 1 : -1];
 
 /* Solve phases, in order. */
 enum {
@@ -156,8 +166,8 @@ static void mul_sub(uint8_t *d, const uint8_t *x, int16_t k)
     }
 }
 
-/* sum_k a[k sa] b[k sb], k < n */
-static float dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t sb)
+/* sum_k a[k sa] b[k sb], k < n: public, shared with cal_proc.c and calib.c (mag_fit.h) */
+float mag_fit_dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t sb)
 {
     float acc = 0.0f;
     for (; n != 0u; n--) {
@@ -166,6 +176,14 @@ static float dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t 
         b += sb;
     }
     return acc;
+}
+
+/* v[k] *= c, k < n: public, shared with cal_proc.c */
+NOINLINE void mag_fit_scale(float *v, uint8_t n, float c)
+{
+    for (; n != 0u; n--) {
+        *v++ *= c;
+    }
 }
 
 /* out = op(a) op(b), 3 x 3; tr bit 0 transposes a, bit 1 b. out must not alias a or b. */
@@ -178,7 +196,7 @@ static void mat3_mul(const float a[3][3], const float b[3][3], float out[3][3], 
     for (uint8_t i = 0u; i < 3u; i++) {
         const float *bc = &b[0][0];
         for (uint8_t j = 0u; j < 3u; j++) {
-            *o++ = dot(ar, bc, 3u, (uint8_t)(4u - ai), (uint8_t)(4u - bj));
+            *o++ = mag_fit_dot(ar, bc, 3u, (uint8_t)(4u - ai), (uint8_t)(4u - bj));
             bc += bj;
         }
         ar += ai;
@@ -194,8 +212,9 @@ static void set_identity(float v[3][3])
 }
 
 /* out = adj(m), so m^-1 = adj / det: column i is the cross product of rows i+1 and i+2 (a
- * symmetric m gives a bitwise symmetric adj). out must not alias m. @return det m. */
-static NOINLINE float adj3(const float m[3][3], float out[3][3])
+ * symmetric m gives a bitwise symmetric adj). out must not alias m. @return det m. Public:
+ * cal_proc.c inverts the accelerometer matrix with it too. */
+NOINLINE float mag_fit_adj3(const float m[3][3], float out[3][3])
 {
     for (uint8_t i = 0u; i < 3u; i++) {
         const float *r1 = m[(i == 2u) ? 0u : i + 1u];
@@ -206,7 +225,7 @@ static NOINLINE float adj3(const float m[3][3], float out[3][3])
             out[j][i] = r1[j1] * r2[j2] - r1[j2] * r2[j1];
         }
     }
-    return dot(m[0], &out[0][0], 3u, 1u, 3u);
+    return mag_fit_dot(m[0], &out[0][0], 3u, 1u, 3u);
 }
 
 /* x = x / 2 + c y^T: the averaging step of the Denman-Beavers and polar iterations, with
@@ -471,7 +490,7 @@ static bool shift_step(mag_fit_solver_t *sv)
     return false;
 }
 
-mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
+KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
 {
     if (sv == NULL || sv->fit == NULL) {
         return MAG_FIT_ERR_STATE;
@@ -506,7 +525,7 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         float inv = 1.0f;
         for (uint8_t i = j; i < 10u; i++) {
             const float mij = moment(sv, (uint8_t)(t + j));
-            float x = mij - dot(li - j, lj, j, 1u, 1u);
+            float x = mij - mag_fit_dot(li - j, lj, j, 1u, 1u);
             if (i == j && j < 9u) {
                 if (!(x > CHOL_MIN_PIVOT * mij)) {
                     return finish(sv, MAG_FIT_ERR_ILL);
@@ -534,9 +553,7 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         if (i == 0u) {
             /* a b c d e f g h i from the unknowns a b c 2d 2e 2f 2g 2h 2i; then A (rows 0..2 of
              * l are free now) and b = (g h i) = p + 6. */
-            for (uint8_t k = 3u; k < 9u; k++) {
-                p[k] *= 0.5f;
-            }
+            mag_fit_scale(&p[3], 6u, 0.5f);
             float *ar = &a[0][0];
             for (uint8_t r = 0u; r < 3u; r++) {
                 for (uint8_t c = 0u; c < 3u; c++) {
@@ -550,7 +567,7 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
     case PH_CENTRE: {
         /* A > 0 by its leading minors a_00, adj_22 and det (Sylvester). y = A^-1 b = adj b / det:
          * c' = -y, gamma = 1 + b^T y (>= 1). */
-        const float d = adj3((const float(*)[3])a, g);
+        const float d = mag_fit_adj3((const float(*)[3])a, g);
         if (!(a[0][0] > 0.0f && g[2][2] > 0.0f && d > 0.0f)) {
             return finish(sv, MAG_FIT_ERR_NOT_ELLIPSOID);
         }
@@ -558,7 +575,7 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         const int16_t *ref = sv->fit->ref;
         float *c = res->centre;
         for (uint8_t i = 0u; i < 3u; i++) {
-            const float y = dot(g[i], &p[6], 3u, 1u, 1u) / d;
+            const float y = mag_fit_dot(g[i], &p[6], 3u, 1u, 1u) / d;
             gamma += p[6u + i] * y;
             *c++ = (float)*ref++ - sv->s * y;
         }
@@ -572,21 +589,18 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
          * A stays for the spread: C A has the eigenvalues of C_y A_y = T C A T^-1. */
         float(*w)[3] = res->w;
         if (idx == 0u) {
-            sv->u.e.dz = adj3((const float(*)[3])w, g); /* g = det T T^-1 */
+            sv->u.e.dz = mag_fit_adj3((const float(*)[3])w, g); /* g = det T T^-1 */
             mat3_mul((const float(*)[3])a, (const float(*)[3])g, h, 0u);
         } else {
             float *mu = sv->u.e.mu;
             memcpy(mu, res->centre, sizeof res->centre);
             for (uint8_t i = 0u; i < 3u; i++) {
-                res->centre[i] = dot(w[i], mu, 3u, 1u, 1u);
+                res->centre[i] = mag_fit_dot(w[i], mu, 3u, 1u, 1u);
             }
             mat3_mul((const float(*)[3])g, (const float(*)[3])h, w, 1u);
             const float dz = sv->u.e.dz;
             const float q = 1.0f / (dz * dz);
-            float *wr = &w[0][0];
-            for (uint8_t i = 0u; i < 9u; i++) {
-                *wr++ *= q;
-            }
+            mag_fit_scale(&w[0][0], 9u, q);
             sv->u.e.d *= q;
         }
         count = 2u;
@@ -601,11 +615,7 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
             return finish(sv, MAG_FIT_ERR_ILL);
         }
         const float k = inv_cbrt(det);
-        const float f = k / gamma;
-        float *wr = &sv->res.w[0][0];
-        for (uint8_t i = 0u; i < 9u; i++) {
-            *wr++ *= f;
-        }
+        mag_fit_scale(&sv->res.w[0][0], 9u, k / gamma);
         set_identity(sv->u.e.z);
         res->field = sv->s * (float)sqrtf(k);
         /* e2 >= 0 up to rounding */
@@ -616,8 +626,8 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         /* Denman-Beavers: Y <- (Y + Z^-1) / 2, Z <- (Z + Y^-1) / 2; Y -> A^(1/2), Z -> A^(-1/2).
          * Even steps invert, odd steps average (all matrices symmetric). */
         if ((idx & 1u) == 0u) {
-            sv->u.e.dy = adj3((const float(*)[3])sv->res.w, g);
-            sv->u.e.dz = adj3((const float(*)[3])sv->u.e.z, h);
+            sv->u.e.dy = mag_fit_adj3((const float(*)[3])sv->res.w, g);
+            sv->u.e.dz = mag_fit_adj3((const float(*)[3])sv->u.e.z, h);
         } else {
             mix(sv->u.e.z, (const float(*)[3])g, 0.5f / sv->u.e.dy);
             mix(sv->res.w, (const float(*)[3])h, 0.5f / sv->u.e.dz);
@@ -655,7 +665,7 @@ mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         for (uint8_t i = 0u; i < 3u; i++) {
             b[i][i] -= lam;
         }
-        const float f = adj3((const float(*)[3])b, h);
+        const float f = mag_fit_adj3((const float(*)[3])b, h);
         sv->u.e.lam = lam + f / (h[0][0] + h[1][1] + h[2][2]);
         count = LMIN_ITER;
         break;
@@ -705,30 +715,26 @@ bool mag_fit_transform(const mag_fit_result_t *in, const float t[3][3], mag_fit_
      * X <- (X + X^-T) / 2. */
     float x[3][3];
     float y[3][3];
-    if (!(in->field > 0.0f) || !(adj3(in->w, x) > 0.0f)) {
+    if (!(in->field > 0.0f) || !(mag_fit_adj3(in->w, x) > 0.0f)) {
         return false;
     }
-    const float det = adj3(t, x);
+    const float det = mag_fit_adj3(t, x);
     const float ad = (float)fabsf(det);
     if (!(ad > FLT_MIN && ad <= FLT_MAX)) {
         return false;
     }
     const float cb = inv_cbrt(ad); /* |det T|^(-1/3) */
     mat3_mul(in->w, (const float(*)[3])x, y, 0u);
-    const float f = 1.0f / (det * cb);
-    float *yr = &y[0][0];
-    for (uint8_t i = 0u; i < 9u; i++) {
-        *yr++ *= f;
-    }
+    mag_fit_scale(&y[0][0], 9u, 1.0f / (det * cb));
     memcpy(out->w, y, sizeof y); /* X0, kept for the end */
     for (uint8_t it = 0u; it < SQRT_ITER; it++) {
-        mix(y, (const float(*)[3])x, 0.5f / adj3((const float(*)[3])y, x));
+        mix(y, (const float(*)[3])x, 0.5f / mag_fit_adj3((const float(*)[3])y, x));
     }
     mat3_mul((const float(*)[3])y, (const float(*)[3])out->w, x, 1u);
     memcpy(out->w, x, sizeof x);
     mix(out->w, (const float(*)[3])x, 0.5f); /* (P + P^T) / 2: symmetric to the last bit */
     for (uint8_t i = 0u; i < 3u; i++) {
-        out->centre[i] = dot(t[i], in->centre, 3u, 1u, 1u);
+        out->centre[i] = mag_fit_dot(t[i], in->centre, 3u, 1u, 1u);
     }
     out->field = in->field / cb;
     memcpy(&out->residual_pct, &in->residual_pct,
@@ -758,7 +764,7 @@ void mag_fit_apply(const mag_fit_result_t *r, const float m[3], float out[3])
         d[i] = m[i] - r->centre[i];
     }
     for (uint8_t i = 0u; i < 3u; i++) {
-        out[i] = dot(r->w[i], d, 3u, 1u, 1u);
+        out[i] = mag_fit_dot(r->w[i], d, 3u, 1u, 1u);
     }
 }
 #endif

@@ -84,6 +84,30 @@ static bool ak8963_setup(mpu9250_t *dev)
     return true;
 }
 
+/* The set-up writes after the reset, in order; their values are in mpu9250_init(). */
+static const uint8_t SETUP_REGS[] PROGMEM = {
+    MPU9250_REG_PWR_MGMT_1,    /* wake, PLL clock */
+    MPU9250_REG_PWR_MGMT_2,    /* all axes on */
+    MPU9250_REG_CONFIG,        /* DLPF_CFG */
+    MPU9250_REG_SMPLRT_DIV,
+    MPU9250_REG_GYRO_CONFIG,   /* FCHOICE_B = 00 so that DLPF_CFG and SMPLRT_DIV act (RM 4.5) */
+    MPU9250_REG_ACCEL_CONFIG,
+    MPU9250_REG_ACCEL_CONFIG2, /* A_DLPF_CFG, FCHOICE_B = 0 */
+    MPU9250_REG_USER_CTRL,     /* P2: master off for bypass */
+    MPU9250_REG_INT_PIN_CFG,   /* bypass */
+};
+
+/* The AK8963 as a slave of the MPU's I2C master (HARDWARE.md 2b), register and value pairs. */
+static const uint8_t MASTER[] PROGMEM = {
+    MPU9250_REG_INT_PIN_CFG, 0x00u,  /* bypass off before the master goes on */
+    MPU9250_REG_I2C_MST_CTRL, MPU9250_I2C_MST_WAIT_FOR_ES | MPU9250_I2C_MST_CLK_400KHZ,
+    /* HARDWARE.md 2b step 9: SLV0 copies 8 bytes ST1..ST2 every sample */
+    MPU9250_REG_I2C_SLV0_ADDR, MPU9250_I2C_SLV_READ | AK8963_ADDR,
+    MPU9250_REG_I2C_SLV0_REG, AK8963_REG_ST1,
+    MPU9250_REG_I2C_SLV0_CTRL, MPU9250_I2C_SLV_EN | 8u,
+    MPU9250_REG_USER_CTRL, MPU9250_USER_CTRL_I2C_MST_EN,
+};
+
 status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config_t *cfg)
 {
     uint8_t who = 0u;
@@ -117,20 +141,20 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
         return STATUS_ID;
     }
 
-    const uint8_t setup[][2] = {
-        { MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_CLK_PLL },  /* wake, PLL clock */
-        { MPU9250_REG_PWR_MGMT_2, 0x00u },                       /* all axes on */
-        { MPU9250_REG_CONFIG, (uint8_t)(cfg->dlpf_cfg & 0x07u) },
-        { MPU9250_REG_SMPLRT_DIV, cfg->smplrt_div },
-        /* FCHOICE_B = 00 so that DLPF_CFG and SMPLRT_DIV act (RM 4.5) */
-        { MPU9250_REG_GYRO_CONFIG, (uint8_t)((cfg->gyro_fs & 3u) << MPU9250_GYRO_FS_SHIFT) },
-        { MPU9250_REG_ACCEL_CONFIG, (uint8_t)((cfg->accel_fs & 3u) << MPU9250_ACCEL_FS_SHIFT) },
-        { MPU9250_REG_ACCEL_CONFIG2, (uint8_t)(cfg->a_dlpf_cfg & 0x07u) },  /* FCHOICE_B = 0 */
-        { MPU9250_REG_USER_CTRL, 0x00u },                        /* P2: master off for bypass */
-        { MPU9250_REG_INT_PIN_CFG, MPU9250_INT_PIN_CFG_BYPASS },
+    /* the registers in flash, the values (four of them from the config) built here */
+    const uint8_t values[sizeof SETUP_REGS] = {
+        MPU9250_PWR_MGMT_1_CLK_PLL,
+        0x00u,
+        (uint8_t)(cfg->dlpf_cfg & 0x07u),
+        cfg->smplrt_div,
+        (uint8_t)((cfg->gyro_fs & 3u) << MPU9250_GYRO_FS_SHIFT),
+        (uint8_t)((cfg->accel_fs & 3u) << MPU9250_ACCEL_FS_SHIFT),
+        (uint8_t)(cfg->a_dlpf_cfg & 0x07u),
+        0x00u,
+        MPU9250_INT_PIN_CFG_BYPASS,
     };
-    for (uint8_t i = 0u; i < (uint8_t)(sizeof setup / sizeof setup[0]); i++) {
-        st = mpu_write(dev, setup[i][0], setup[i][1]);
+    for (uint8_t i = 0u; i < (uint8_t)sizeof SETUP_REGS; i++) {
+        st = mpu_write(dev, PGM_READ_U8(&SETUP_REGS[i]), values[i]);
         if (st != STATUS_OK) {
             return st;
         }
@@ -141,18 +165,8 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     dev->has_mag = (kind != IMU_MPU6500) && ak8963_setup(dev);
 
     if (dev->has_mag) {
-        const uint8_t master[][2] = {
-            { MPU9250_REG_INT_PIN_CFG, 0x00u },  /* bypass off before the master goes on */
-            { MPU9250_REG_I2C_MST_CTRL,
-              MPU9250_I2C_MST_WAIT_FOR_ES | MPU9250_I2C_MST_CLK_400KHZ },
-            /* HARDWARE.md 2b step 9: SLV0 copies 8 bytes ST1..ST2 every sample */
-            { MPU9250_REG_I2C_SLV0_ADDR, MPU9250_I2C_SLV_READ | AK8963_ADDR },
-            { MPU9250_REG_I2C_SLV0_REG, AK8963_REG_ST1 },
-            { MPU9250_REG_I2C_SLV0_CTRL, MPU9250_I2C_SLV_EN | 8u },
-            { MPU9250_REG_USER_CTRL, MPU9250_USER_CTRL_I2C_MST_EN },
-        };
-        for (uint8_t i = 0u; i < (uint8_t)(sizeof master / sizeof master[0]); i++) {
-            st = mpu_write(dev, master[i][0], master[i][1]);
+        for (uint8_t i = 0u; i < (uint8_t)sizeof MASTER; i += 2u) {
+            st = mpu_write(dev, PGM_READ_U8(&MASTER[i]), PGM_READ_U8(&MASTER[i + 1u]));
             if (st != STATUS_OK) {
                 return st;
             }

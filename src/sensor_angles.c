@@ -13,8 +13,8 @@
 
 float angles_wrap360(float deg)
 {
-    if (!(deg == deg) || deg > 1.0e6f || deg < -1.0e6f) {
-        return 0.0f;
+    if (!(deg >= -1.0e6f && deg <= 1.0e6f)) {
+        return 0.0f;  /* NaN fails both comparisons */
     }
     while (deg >= 360.0f) {
         deg -= 360.0f;

@@ -83,16 +83,24 @@ void term_fixed(float v, uint8_t decimals)
         scale /= 10u;
         decimals--;
     }
-    const uint32_t n = (uint32_t)(mag * (float)scale + 0.5f);
+    uint32_t n = (uint32_t)(mag * (float)scale + 0.5f);
     if (v < 0.0f && n != 0u) {
         term_putc('-');
     }
-    term_u32(n / scale);
-    if (decimals > 0u) {
-        term_putc('.');
-        for (uint32_t d = scale / 10u; d > 0u; d /= 10u) {
-            term_putc((char)('0' + (uint8_t)((n / d) % 10u)));
+    /* n's digits from the last, the point after the first `decimals` of them, at least one
+     * digit before it (one divide per digit; n < 2^32 gives at most 10 digits and the point) */
+    char buf[12];
+    uint8_t len = 0u;
+    uint8_t digits = 0u;
+    do {
+        buf[len++] = (char)('0' + (uint8_t)(n % 10u));
+        n /= 10u;
+        if (++digits == decimals) {
+            buf[len++] = '.';
         }
+    } while (n != 0u || digits <= decimals);
+    while (len > 0u) {
+        term_putc(buf[--len]);
     }
 }
 
