@@ -78,7 +78,7 @@ struct physics {
 
 /* ------------------------------------------------------------------ quaternion helpers */
 
-static quat_t quat_mul(quat_t a, quat_t b)
+quat_t quat_mul(quat_t a, quat_t b)
 {
     quat_t r;
     r.w = a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z;
@@ -88,7 +88,7 @@ static quat_t quat_mul(quat_t a, quat_t b)
     return r;
 }
 
-static quat_t quat_conj(quat_t q)
+quat_t quat_conj(quat_t q)
 {
     quat_t r = { q.w, -q.x, -q.y, -q.z };
     return r;
@@ -126,7 +126,7 @@ static quat_t quat_from_rotvec(const double v[3])
 }
 
 /* rotation vector (rad) of a unit quaternion, shortest way */
-static void quat_to_rotvec(quat_t q, double v[3])
+void quat_to_rotvec(quat_t q, double v[3])
 {
     if (q.w < 0.0) {
         q.w = -q.w;

@@ -112,6 +112,15 @@ void quat_to_euler_deg(quat_t q, double *roll_deg, double *pitch_deg, double *ya
 /** @brief v_ned = R(q) v_body. */
 void quat_rotate(quat_t q, const double v[3], double out[3]);
 
+/** @brief Product a (x) b. */
+quat_t quat_mul(quat_t a, quat_t b);
+
+/** @brief Conjugate (the inverse of a unit quaternion). */
+quat_t quat_conj(quat_t q);
+
+/** @brief Rotation vector (rad, angle in [0, pi]) of a unit quaternion, the shortest way. */
+void quat_to_rotvec(quat_t q, double v[3]);
+
 /** @brief v_body = R(q)^T v_ned. */
 void quat_rotate_inv(quat_t q, const double v[3], double out[3]);
 

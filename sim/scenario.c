@@ -442,6 +442,36 @@ static int parse_check_angles(scenario_t *s, step_t *st, cursor_t *c, int line, 
     return 0;
 }
 
+/* The "[roll=<max>] [pitch=<max>] [heading=<max>] [yaw=<max>] [report]" tail shared by
+ * check_rms and check_drift; @p step names the step in the messages. */
+static int parse_limits(const char *step, step_t *st, cursor_t *c, int line, char *err,
+                        size_t el)
+{
+    char w[80];
+    while (word(c, w, sizeof(w))) {
+        if (strcmp(w, "report") == 0) {
+            st->report = true;
+            continue;
+        }
+        char *eq = strchr(w, '=');
+        if (eq == NULL) {
+            set_err(err, el, line, "%s: expected key=value or report, got '%s'", step, w);
+            return -1;
+        }
+        *eq = '\0';
+        int i = angle_key(w);
+        if (i < 0 || !to_double(eq + 1, &st->tol[i])) {
+            set_err(err, el, line, "%s: bad '%s=%s' (roll=, pitch=, heading=, yaw=; -1: "
+                    "not checked)", step, w, eq + 1);
+            return -1;
+        }
+        if (i == ANG_YAW) {
+            st->yaw = true;
+        }
+    }
+    return 0;
+}
+
 static int parse_check_rms(scenario_t *s, step_t *st, cursor_t *c, int line, char *err,
                            size_t el)
 {
@@ -457,28 +487,7 @@ static int parse_check_rms(scenario_t *s, step_t *st, cursor_t *c, int line, cha
         set_err(err, el, line, "check_rms: no earlier check_angles ... into=%s", w);
         return -1;
     }
-    while (word(c, w, sizeof(w))) {
-        if (strcmp(w, "report") == 0) {
-            st->report = true;
-            continue;
-        }
-        char *eq = strchr(w, '=');
-        if (eq == NULL) {
-            set_err(err, el, line, "check_rms: expected key=value or report, got '%s'", w);
-            return -1;
-        }
-        *eq = '\0';
-        int i = angle_key(w);
-        if (i < 0 || !to_double(eq + 1, &st->tol[i])) {
-            set_err(err, el, line, "check_rms: bad '%s=%s' (roll=, pitch=, heading=, yaw=; -1: "
-                    "not checked)", w, eq + 1);
-            return -1;
-        }
-        if (i == ANG_YAW) {
-            st->yaw = true;
-        }
-    }
-    return 0;
+    return parse_limits("check_rms", st, c, line, err, el);
 }
 
 /* check_drift <from> <to> [roll=<max>] [pitch=<max>] [heading=<max>] [yaw=<max>] [report] */
@@ -505,30 +514,7 @@ static int parse_check_drift(scenario_t *s, step_t *st, cursor_t *c, int line, c
         set_err(err, el, line, "check_drift needs two different accumulators (%s)", usage);
         return -1;
     }
-    while (word(c, w, sizeof(w))) {
-        if (strcmp(w, "report") == 0) {
-            st->report = true;
-            continue;
-        }
-        char *eq = strchr(w, '=');
-        if (eq == NULL) {
-            set_err(err, el, line, "check_drift: expected key=value or report, got '%s'", w);
-            return -1;
-        }
-        *eq = '\0';
-        int i = angle_key(w);
-        double d = 0.0;
-        if (i < 0 || !to_double(eq + 1, &d)) {
-            set_err(err, el, line, "check_drift: bad '%s=%s' (roll=, pitch=, heading=, yaw=; "
-                    "-1: not checked)", w, eq + 1);
-            return -1;
-        }
-        st->tol[i] = d;
-        if (i == ANG_YAW) {
-            st->yaw = true;
-        }
-    }
-    return 0;
+    return parse_limits("check_drift", st, c, line, err, el);
 }
 
 static int parse_check_truth(step_t *st, cursor_t *c, int line, char *err, size_t el)

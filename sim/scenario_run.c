@@ -241,34 +241,6 @@ static double wrap180(double d)
     return d;
 }
 
-/* quaternion helpers (physics.c keeps its own static) */
-static quat_t q_mul(quat_t a, quat_t b)
-{
-    quat_t r;
-    r.w = a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z;
-    r.x = a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y;
-    r.y = a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x;
-    r.z = a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w;
-    return r;
-}
-
-/* rotation vector (degrees, angle in [0, 180]) of a unit quaternion */
-static void q_rotvec_deg(quat_t q, double v[3])
-{
-    if (q.w < 0.0) {
-        q.w = -q.w;
-        q.x = -q.x;
-        q.y = -q.y;
-        q.z = -q.z;
-    }
-    double s = sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
-    double k = s > 1e-12 ? 2.0 * atan2(s, q.w) / s : 2.0;
-    k *= 180.0 / M_PI;
-    v[0] = q.x * k;
-    v[1] = q.y * k;
-    v[2] = q.z * k;
-}
-
 /*
  * Near pitch +-90 the Euler angles roll and yaw (or heading) are not separately defined: at
  * pitch +90 the attitude depends only on yaw - roll, at -90 only on yaw + roll, and near it a
@@ -285,10 +257,12 @@ static void gimbal_free_errors(quat_t q_t, double roll_m, double pitch_m, double
                                double *roll_err, double *third_err)
 {
     quat_t q_m = quat_from_euler_deg(roll_m, pitch_m, third_m);
-    quat_t q_ti = { q_t.w, -q_t.x, -q_t.y, -q_t.z };
     double e_body[3];
     double e_ned[3];
-    q_rotvec_deg(q_mul(q_ti, q_m), e_body);
+    quat_to_rotvec(quat_mul(quat_conj(q_t), q_m), e_body);
+    for (int i = 0; i < 3; i++) {
+        e_body[i] *= 180.0 / M_PI;
+    }
     quat_rotate(q_t, e_body, e_ned);
     if (roll_err != NULL) {
         *roll_err = e_body[0];
