@@ -66,7 +66,7 @@ typedef struct {
     float rec[9];
     uint16_t rec_n;            /**< windows in rec[0..5] */
     uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
-    float gyr_euler_deg[3];    /**< gyro-only roll, pitch, yaw by integration (eqs. 11-12) */
+    float gyr_q[4];            /**< gyro-only attitude by integration (eqs. 11-12), q(body->NED) */
     bool gyr_started;          /**< integration initialised from the accelerometer and mag */
     float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
     float gyr_o[3];            /**< minus the calibrated bias as a half angle per sample, rad */

@@ -38,7 +38,6 @@ extern const fusion_settings_t fusion_settings_default;
 
 /** Filter state, caller-allocated. Treat the fields as read-only. */
 typedef struct {
-    fusion_settings_t set;    /**< copy of the settings */
     float q[4];               /**< q(body -> NED), scalar first (w, x, y, z), normalised by
                                    each correction (between corrections its norm drifts by
                                    |w dt / 2|^2 per sample, far below 1e-3) */
@@ -56,6 +55,7 @@ typedef struct {
     float g_lo2;              /**< (g - acc_reject)^2, precomputed */
     float g_hi2;              /**< (g + acc_reject)^2, precomputed */
     float tilt_sin2;          /**< 0.25 * sin^2(acc_reject_deg), precomputed */
+    fusion_settings_t set;    /**< copy of the settings */
     uint8_t flags;            /**< FUSION_FLAG_* */
 } fusion_t;
 
@@ -129,6 +129,19 @@ void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *y
  * @param f state
  * @param bias_dps out, 3 values
  */
+/**
+ * The quaternion helpers the filter is made of, public for the gyro-only integration
+ * (q = q(body -> NED), scalar first). quat_turn: q += q (x) (0, h), h the half rotation
+ * angles in rad (no normalisation). quat_normalise: false (q untouched) when q is no longer
+ * a finite non-zero quaternion. quat_from_euler / quat_euler: roll, pitch, yaw in degrees,
+ * aerospace sequence ZYX; quat_euler gives roll and pitch by the accelerometer's formulas on
+ * the rotated gravity (so through pitch +-90 the same way) and yaw in [0, 360).
+ */
+void quat_turn(float q[4], const float h[3]);
+bool quat_normalise(float q[4]);
+void quat_from_euler(float q[4], const float e_deg[3]);
+void quat_euler(const float q[4], float e_deg[3]);
+
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3]);
 
 #endif /* FUSION_H */

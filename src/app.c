@@ -433,34 +433,18 @@ static void feed_line(app_t *app, uint8_t byte)
 /* Gyro-only angles: the Euler-angle rates of eq. 11-12 integrated at 100 Hz from the mean body
  * rate of a window (the trigonometry at 1 kHz would take a third of the CPU). Near pitch +-90
  * the rates blow up: that is the failure of this estimate the paper shows. */
+/* The gyro alone (paper eqs. 11-12, angle += rate dt), integrated as a rotation: the window's
+ * mean rate turns a quaternion of its own, so the three angles stay consistent through any
+ * motion and through pitch +-90 (per-axis sums of eq. 12 hold only for small angles). */
 static NOINLINE void gyro_integrate(app_t *app, float dt)
 {
-    const float p = app->gyro_dps[0];
-    const float q = app->gyro_dps[1];
-    const float r = app->gyro_dps[2];
-    float *e = app->gyr_euler_deg;
-    const float phi = e[0] * 0.01745329f;
-    const float theta = e[1] * 0.01745329f;
-    const float sp = (float)sinf(phi);
-    const float cp = (float)cosf(phi);
-    float ct = (float)cosf(theta);
-    const float st = (float)sinf(theta);
-    if (ct < 1.0e-3f && ct > -1.0e-3f) {
-        ct = (ct < 0.0f) ? -1.0e-3f : 1.0e-3f;  /* gimbal lock: keep it finite */
+    float h[3];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        h[i] = app->gyro_dps[i] * (0.5f * 0.01745329252f) * dt;
     }
-    const float qr = q * sp + r * cp;
-    e[0] = e[0] + (p + qr * st / ct) * dt;
-    e[1] = e[1] + (q * cp - r * sp) * dt;
-    e[2] = angles_wrap360(e[2] + qr / ct * dt);
-    /* roll in (-180, 180]; pitch saturates at +-90 (the integration cannot pass the pole) */
-    if (e[1] > 90.0f) {
-        e[1] = 90.0f;
-    } else if (e[1] < -90.0f) {
-        e[1] = -90.0f;
-    }
-    e[0] = angles_wrap360(e[0] + 180.0f) - 180.0f;
-    if (e[0] <= -180.0f) {
-        e[0] = 180.0f;
+    quat_turn(app->gyr_q, h);
+    if (!quat_normalise(app->gyr_q)) {
+        app->gyr_started = false;   /* start again from the accelerometer and the compass */
     }
 }
 
@@ -565,9 +549,10 @@ static NOINLINE void window_done(app_t *app)
     const float dt = (float)n / (float)APP_SAMPLE_HZ;
     if (!app->gyr_started) {
         /* start where the accelerometer and the compass say the board is */
-        angles_accel_roll_pitch(app->accel_mps2, &app->gyr_euler_deg[0], &app->gyr_euler_deg[1]);
-        app->gyr_euler_deg[2] = heading_of(app, app->mag_ut, app->gyr_euler_deg[0],
-                                           app->gyr_euler_deg[1]);
+        float e[3];
+        angles_accel_roll_pitch(app->accel_mps2, &e[0], &e[1]);
+        e[2] = heading_of(app, app->mag_ut, e[0], e[1]);
+        quat_from_euler(app->gyr_q, e);
         app->gyr_started = true;
     } else {
         gyro_integrate(app, dt);
@@ -706,7 +691,7 @@ static void record_angles(const app_t *app, bool sensors)
     float v[9];
     angles_accel_roll_pitch(app->rec, &v[0], &v[1]);
     v[5] = heading_of(app, &app->rec[6], v[0], v[1]);
-    memcpy(&v[2], app->gyr_euler_deg, sizeof app->gyr_euler_deg);
+    quat_euler(app->gyr_q, &v[2]);
     app_fused_euler(app, &v[6], &v[7], &v[8]);
     static const uint8_t PICK[2][6] PROGMEM = { { 6u, 7u, 8u, 5u, 0u, 0u },
                                                 { 0u, 1u, 2u, 3u, 4u, 5u } };

@@ -30,6 +30,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#include <string.h>
+
+#include "fvm.h"
 #include "pgm.h"
 #include "sensor_angles.h"
 #include "status.h"
@@ -128,55 +131,165 @@ void fusion_init(fusion_t *f, const fusion_settings_t *settings)
     fusion_reset(f);
 }
 
-/* Size: every float operation is a call with eight argument bytes to load, about 28 bytes of
- * code, so the vector work goes through these few out-of-line helpers (about 12 bytes a call). */
-
-/* cross product o = a x b */
-static NOINLINE void cross(const float a[3], const float b[3], float o[3])
-{
-    o[0] = a[1] * b[2] - a[2] * b[1];
-    o[1] = a[2] * b[0] - a[0] * b[2];
-    o[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-static NOINLINE float dot(const float a[3], const float b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-/* o = v k (o may be v) */
-static NOINLINE void scale3(const float v[3], float k, float o[3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        *o++ = *v++ * k;
-    }
-}
-
 /*
- * Row r (0 = north, 1 = east, 2 = down) of R(body -> NED), halved: each entry is
- * q_a q_b +- q_c q_d, minus 1/2 on the diagonal (w^2 + x^2 + y^2 + z^2 = 1).
- * Packed a | b << 2 | c << 4 | d << 6.
+ * The arithmetic runs on the float stack machine (fvm.h): one byte per operand or operator in
+ * flash instead of a call of about 28 bytes. Register names: the fusion_t floats are bank a
+ * (their index is their offset / 4), the scratch of one call is bank b.
  */
-static const uint8_t ROW_IDX[3][3] PROGMEM = {
-    { 0x50u, 0xC9u, 0x8Du },  /* ww + xx, xy - wz, xz + wy */
-    { 0xC9u, 0xA0u, 0x4Eu },  /* xy + wz, ww + yy, yz - wx */
-    { 0x8Du, 0x4Eu, 0xF0u }   /* xz - wy, yz + wx, ww + zz */
+#define FR(m) ((uint8_t)(offsetof(fusion_t, m) / sizeof(float)))
+enum {
+    Q0 = FR(q[0]), Q1 = FR(q[1]), Q2 = FR(q[2]), Q3 = FR(q[3]),
+    FB0 = FR(fb_half[0]), FB1 = FR(fb_half[1]), FB2 = FR(fb_half[2]),
+    B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]),
+    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h), TILT2 = FR(tilt_sin2),
+    STILL_DPS = FR(set.still_dps), MAG_REJ = FR(set.mag_reject_ut)
 };
-static const uint8_t ROW_NEG[3] PROGMEM = { 0x02u, 0x04u, 0x01u };  /* bit j: minus */
+/* The scratch of fusion_correct() and fusion_euler(), bank b: its first floats are constants
+ * copied from SCRATCH0, then the inputs and the intermediate vectors. */
+enum {
+    C_BMAX = FVM_SPLIT,        /* BIAS_MAX_RADPS */
+    AX, AY, AZ,                /* acceleration, then the measured down, unit */
+    MX, MY, MZ,                /* field, uT */
+    WX, WY, WZ,                /* rate, deg/s, then rad/s with the bias removed */
+    HX, HY, HZ,                /* a row of R, halved: down (or north) */
+    EAX, EAY, EAZ,             /* tilt error */
+    EMX, EMY, EMZ,             /* heading error */
+    T0, T1, T2,                /* measured east (mag), then east, halved; temporaries */
+    S0                         /* a scalar from C */
+};
+/* the gains of feedback(), set by C into the temporaries */
+#define KA T0
+#define KM T1
+#define KI2 T2
+#define HALF S0
+/* q must be first: the quaternion programs also run on a bare q[4] */
+typedef char fusion_scratch_check[(S0 < 64 && FR(set.declination_deg) < FVM_SPLIT &&
+                                   FR(q[0]) == 0) ? 1 : -1];
+#define SCRATCH_N (S0 + 1 - FVM_SPLIT)
 
-static NOINLINE void half_row(const float q[4], uint8_t r, float o[3])
+/* o = u x v, o distinct from u and v: fvm code, 24 bytes, written out where it is needed */
+#define CROSS(u0, u1, u2, v0, v1, v2, o0, o1, o2)                             \
+    u1, v2, FVM_MUL, u2, v1, FVM_MUL, FVM_SUB, FVM_ST(o0),                    \
+    u2, v0, FVM_MUL, u0, v2, FVM_MUL, FVM_SUB, FVM_ST(o1),                    \
+    u0, v1, FVM_MUL, u1, v0, FVM_MUL, FVM_SUB, FVM_ST(o2)
+#define DOT(u0, u1, u2, v0, v1, v2) \
+    u0, v0, FVM_MUL, u1, v1, FVM_MUL, FVM_ADD, u2, v2, FVM_MUL, FVM_ADD
+/* row r of R(body -> NED) halved: entries q_a q_b +- q_c q_d, minus 1/2 on the diagonal */
+#define PROD(a, b, c, d, op) a, b, FVM_MUL, c, d, FVM_MUL, op
+#define ROW_DOWN(o0, o1, o2)                                                         \
+    PROD(Q1, Q3, Q0, Q2, FVM_SUB), FVM_ST(o0), PROD(Q2, Q3, Q0, Q1, FVM_ADD), FVM_ST(o1), \
+    PROD(Q0, Q0, Q3, Q3, FVM_ADD), FVM_K_HALF, FVM_SUB, FVM_ST(o2)
+#define ROW_EAST(o0, o1, o2)                                                         \
+    PROD(Q1, Q2, Q0, Q3, FVM_ADD), FVM_ST(o0), PROD(Q0, Q0, Q2, Q2, FVM_ADD),           \
+    FVM_K_HALF, FVM_SUB, FVM_ST(o1), PROD(Q2, Q3, Q0, Q1, FVM_SUB), FVM_ST(o2)
+#define ROW_NORTH(o0, o1, o2)                                                        \
+    PROD(Q0, Q0, Q1, Q1, FVM_ADD), FVM_K_HALF, FVM_SUB, FVM_ST(o0),                     \
+    PROD(Q1, Q2, Q0, Q3, FVM_SUB), FVM_ST(o1), PROD(Q1, Q3, Q0, Q2, FVM_ADD), FVM_ST(o2)
+#define SCALE3(x, y, z, k)                                                           \
+    x, k, FVM_MUL, FVM_ST(x), y, k, FVM_MUL, FVM_ST(y), z, k, FVM_MUL, FVM_ST(z)
+
+static const float SCRATCH0[1] PROGMEM = { BIAS_MAX_RADPS };
+
+static void scratch_init(float *b)
 {
-    const uint8_t neg = PGM_READ_U8(&ROW_NEG[r]);
-    for (uint8_t j = 0u; j < 3u; j++) {
-        const uint8_t e = PGM_READ_U8(&ROW_IDX[r][j]);
-        const float u = q[e & 3u] * q[(e >> 2) & 3u];
-        const float v = q[(e >> 4) & 3u] * q[e >> 6];
-        float x = ((neg >> j) & 1u) ? u - v : u + v;
-        if (j == r) {
-            x -= 0.5f;
-        }
-        *o++ = x;
+    memset(b, 0, SCRATCH_N * sizeof(float));
+    memcpy_P(b, SCRATCH0, sizeof SCRATCH0);
+}
+
+/* |acc|^2 into T1 */
+static const uint8_t P_ACC_N2[] PROGMEM = { DOT(AX, AY, AZ, AX, AY, AZ), FVM_ST(T1), FVM_END };
+/* a = acc S0 (S0 = -1/|acc|), ea = a x hd; flags: bit 1 the measured and the estimated down
+ * disagree by more than 90 deg, bit 0 |ea|^2 > tilt_sin2 */
+static const uint8_t P_ACC_ERR[] PROGMEM = {
+    SCALE3(AX, AY, AZ, S0), CROSS(AX, AY, AZ, HX, HY, HZ, EAX, EAY, EAZ),
+    FVM_K_0, DOT(AX, AY, AZ, HX, HY, HZ), FVM_GT, DOT(EAX, EAY, EAZ, EAX, EAY, EAZ), TILT2,
+    FVM_GT, FVM_END
+};
+/* measured east T = hd x m; |T|^2 into EMX (em comes last) */
+static const uint8_t P_MAG_EAST[] PROGMEM = {
+    CROSS(HX, HY, HZ, MX, MY, MZ, T0, T1, T2), DOT(T0, T1, T2, T0, T1, T2), FVM_ST(EMX), FVM_END
+};
+/* the measured field's vertical (2 hd . m) into MX and horizontal (2 |T|^2 S0 = 2 |T|) into
+ * MY; m is not needed after this */
+static const uint8_t P_MAG_REF[] PROGMEM = {
+    DOT(HX, HY, HZ, MX, MY, MZ), FVM_K_2, FVM_MUL,
+    T0, T0, FVM_MUL, T1, T1, FVM_MUL, FVM_ADD, T2, T2, FVM_MUL, FVM_ADD, S0, FVM_MUL,
+    FVM_K_2, FVM_MUL, FVM_ST(MY), FVM_ST(MX), FVM_END
+};
+/* learned += S0 (measured - learned); then MX, MY = measured - learned, and the flags say
+ * which of them exceeds mag_reject_ut */
+static const uint8_t P_MAG_LEARN[] PROGMEM = {
+    REFV, MX, REFV, FVM_SUB, S0, FVM_MUL, FVM_ADD, FVM_ST(REFV),
+    REFH, MY, REFH, FVM_SUB, S0, FVM_MUL, FVM_ADD, FVM_ST(REFH),
+    MX, REFV, FVM_SUB, FVM_DUP, FVM_ST(MX), FVM_ABS, MAG_REJ, FVM_GT,
+    MY, REFH, FVM_SUB, FVM_DUP, FVM_ST(MY), FVM_ABS, MAG_REJ, FVM_GT, FVM_END
+};
+/* em = (T S0) x (estimated east, halved) */
+static const uint8_t P_MAG_ERR[] PROGMEM = {
+    SCALE3(T0, T1, T2, S0), ROW_EAST(MX, MY, MZ), CROSS(T0, T1, T2, MX, MY, MZ, EMX, EMY, EMZ),
+    FVM_END
+};
+/* w = rate in rad/s + bias feedback; flag: |w| below the stillness threshold */
+static const uint8_t P_STILL[] PROGMEM = {
+    WX, FVM_K_RAD, FVM_MUL, B0, FVM_ADD, FVM_ST(WX),
+    WY, FVM_K_RAD, FVM_MUL, B1, FVM_ADD, FVM_ST(WY),
+    WZ, FVM_K_RAD, FVM_MUL, B2, FVM_ADD, FVM_ST(WZ),
+    STILL_DPS, FVM_K_RAD, FVM_MUL, FVM_DUP, FVM_MUL, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
+    FVM_END
+};
+/* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half (KA KM KI2 HALF from C) */
+#define FEEDBACK_AXIS(b, ea, em, fb)                                                        \
+    b, KI2, ea, em, FVM_ADD, FVM_MUL, FVM_ADD, C_BMAX, FVM_MIN, C_BMAX, FVM_NEG, FVM_MAX,   \
+    FVM_DUP, FVM_ST(b), KA, ea, FVM_MUL, FVM_ADD, KM, em, FVM_MUL, FVM_ADD, HALF, FVM_MUL, \
+    FVM_ST(fb)
+static const uint8_t P_FEEDBACK[] PROGMEM = {
+    FEEDBACK_AXIS(B0, EAX, EMX, FB0), FEEDBACK_AXIS(B1, EAY, EMY, FB1),
+    FEEDBACK_AXIS(B2, EAZ, EMZ, FB2), FVM_END
+};
+/* the estimated down halved into H */
+static const uint8_t P_DOWN[] PROGMEM = { ROW_DOWN(HX, HY, HZ), FVM_END };
+/* |q|^2 into S0 */
+static const uint8_t P_NORM2[] PROGMEM = {
+    DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_ST(S0), FVM_END
+};
+/* q *= S0 */
+static const uint8_t P_QSCALE[] PROGMEM = { SCALE3(Q1, Q2, Q3, S0), Q0, S0, FVM_MUL,
+                                            FVM_ST(Q0), FVM_END };
+/* the ZYX quaternion from the cosines (AX AY AZ) and sines (MX MY MZ) of the half angles */
+static const uint8_t P_FROM_EULER[] PROGMEM = {
+    AY, AZ, FVM_MUL, FVM_ST(T0),   /* cc */
+    MY, MZ, FVM_MUL, FVM_ST(T1),   /* ss */
+    AY, MZ, FVM_MUL, FVM_ST(T2),   /* cs */
+    MY, AZ, FVM_MUL, FVM_ST(S0),   /* sc */
+    AX, T0, FVM_MUL, MX, T1, FVM_MUL, FVM_ADD, FVM_ST(Q0),
+    MX, T0, FVM_MUL, AX, T1, FVM_MUL, FVM_SUB, FVM_ST(Q1),
+    AX, S0, FVM_MUL, MX, T2, FVM_MUL, FVM_ADD, FVM_ST(Q2),
+    AX, T2, FVM_MUL, MX, S0, FVM_MUL, FVM_SUB, FVM_ST(Q3), FVM_END
+};
+/* minus the estimated down into A (a specific force), the north row into H, east into T */
+static const uint8_t P_EULER[] PROGMEM = {
+    ROW_DOWN(AX, AY, AZ), AX, FVM_NEG, FVM_ST(AX), AY, FVM_NEG, FVM_ST(AY), AZ, FVM_NEG,
+    FVM_ST(AZ), ROW_NORTH(HX, HY, HZ), ROW_EAST(T0, T1, T2), FVM_END
+};
+
+static uint8_t run(const uint8_t *prog, fusion_t *f, float *b)
+{
+    return fvm_run(prog, (float *)(void *)f, b);
+}
+
+/* The ZYX quaternion of roll, pitch, yaw (degrees): the products of the half angles' cosines
+ * and sines. */
+void quat_from_euler(float q[4], const float e_deg[3])
+{
+    float b[SCRATCH_N];
+    float *c = &b[AX - FVM_SPLIT];
+    float *s = &b[MX - FVM_SPLIT];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float h = e_deg[i] * (0.5f * RAD_PER_DEG);
+        *c++ = (float)cosf(h);
+        *s++ = (float)sinf(h);
     }
+    (void)fvm_run(P_FROM_EULER, q, b);
 }
 
 /*
@@ -184,26 +297,12 @@ static NOINLINE void half_row(const float q[4], uint8_t r, float o[3])
  * yaw from the tilt-compensated compass (eqs. 13-14; 0 without a field), then the ZYX
  * quaternion of those angles. The same estimators as the sensors record, and no new code.
  */
-static void init_from_sample(fusion_t *f, const float acc[3], const float *mag)
+static void init_from_sample(fusion_t *f, float *b, bool mag)
 {
     float e[3];
-    angles_accel_roll_pitch(acc, &e[0], &e[1]);
-    e[2] = (mag != NULL) ? angles_mag_heading(mag, e[0], e[1]) : 0.0f;
-    float c[3];
-    float s[3];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        const float h = e[i] * (0.5f * RAD_PER_DEG);
-        c[i] = (float)cosf(h);
-        s[i] = (float)sinf(h);
-    }
-    const float cc = c[1] * c[2];
-    const float ss = s[1] * s[2];
-    const float cs = c[1] * s[2];
-    const float sc = s[1] * c[2];
-    f->q[0] = c[0] * cc + s[0] * ss;
-    f->q[1] = s[0] * cc - c[0] * ss;
-    f->q[2] = c[0] * sc + s[0] * cs;
-    f->q[3] = c[0] * cs - s[0] * sc;
+    angles_accel_roll_pitch(&b[AX - FVM_SPLIT], &e[0], &e[1]);
+    e[2] = mag ? angles_mag_heading(&b[MX - FVM_SPLIT], e[0], e[1]) : 0.0f;
+    quat_from_euler(f->q, e);
     f->flags |= FUSION_FLAG_INIT;
 }
 
@@ -251,88 +350,99 @@ static NOINLINE bool gate(const fusion_settings_t *s, bool bad, float dt, float 
 #define FLAG_ACC_RECOVER 0x20u
 #define FLAG_MAG_RECOVER 0x40u
 
-void fusion_predict(fusion_t *f, const float half_angle_rad[3])
+void quat_turn(float q[4], const float h[3])
 {
-    if ((f->flags & FUSION_FLAG_INIT) == 0u) {
-        return;
-    }
-    const float *fb = f->fb_half;
-    const float x = half_angle_rad[0] + fb[0];
-    const float y = half_angle_rad[1] + fb[1];
-    const float z = half_angle_rad[2] + fb[2];
-    float *q = f->q;
+    const float x = h[0];
+    const float y = h[1];
+    const float z = h[2];
     const float qw = q[0];
     const float qx = q[1];
     const float qy = q[2];
     const float qz = q[3];
-    /* q += q (x) (0, h) */
     q[0] = qw - qx * x - qy * y - qz * z;
     q[1] = qx + qw * x + qy * z - qz * y;
     q[2] = qy + qw * y - qx * z + qz * x;
     q[3] = qz + qw * z + qx * y - qy * x;
 }
 
-/* Normalise q; false (and the filter starts over from the next sample) when it is no longer a
- * finite rotation, which only non-finite input could cause. */
-static bool normalise_q(fusion_t *f)
+void fusion_predict(fusion_t *f, const float half_angle_rad[3])
 {
-    float *q = f->q;
-    const float n2 = dot(&q[1], &q[1]) + q[0] * q[0];
+    if ((f->flags & FUSION_FLAG_INIT) == 0u) {
+        return;
+    }
+    float h[3];
+    const float *fb = f->fb_half;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        h[i] = half_angle_rad[i] + fb[i];
+    }
+    quat_turn(f->q, h);
+}
+
+bool quat_normalise(float q[4])
+{
+    float b[SCRATCH_N];
+    (void)fvm_run(P_NORM2, q, b);
+    const float n2 = b[S0 - FVM_SPLIT];
     float sc;
     if (n2 > 0.98f && n2 < 1.02f) {
         sc = 1.5f - 0.5f * n2;   /* Newton step of 1/sqrt from 1: error 3/8 (n2 - 1)^2 */
     } else if (n2 > 1.0e-12f && is_finite(n2)) {
         sc = 1.0f / (float)sqrtf(n2);
     } else {
-        fusion_reset(f);
         return false;
     }
-    for (uint8_t i = 0u; i < 4u; i++) {
-        *q = *q * sc;
-        q++;
-    }
+    b[S0 - FVM_SPLIT] = sc;
+    (void)fvm_run(P_QSCALE, q, b);
     return true;
 }
 
-/* Tilt error ea = (measured down) x (estimated down) / 2 from the accelerometer, zero when the
- * sample is rejected. @return whether it was used; *level: |f| is close to g. */
-static NOINLINE bool acc_error(fusion_t *f, const float acc[3], const float hd[3], bool start,
-                               float dt_s, float ea[3], bool *level)
+/* Normalise q; false (and the filter starts over from the next sample) when it is no longer a
+ * finite rotation, which only non-finite input could cause. */
+static bool normalise_q(fusion_t *f)
 {
-    const float an2 = dot(acc, acc);
+    if (quat_normalise(f->q)) {
+        return true;
+    }
+    fusion_reset(f);
+    return false;
+}
+
+/* Tilt error ea (bank b) = (measured down) x (estimated down) / 2 from the accelerometer, left
+ * zero when the sample is rejected. @return whether it was used; *level: |f| is close to g. */
+static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bool *level)
+{
+    (void)run(P_ACC_N2, f, b);
+    const float an2 = b[T1 - FVM_SPLIT];
     bool used = false;
     bool recovered;
     *level = false;
     if (an2 > 1.0e-6f) {
-        float a[3];
-        scale3(acc, -inv_sqrt(an2), a);
-        cross(a, hd, ea);
+        b[S0 - FVM_SPLIT] = -inv_sqrt(an2);
+        const uint8_t off = run(P_ACC_ERR, f, b);
         *level = an2 >= f->g_lo2 && an2 <= f->g_hi2;
-        const bool bad = !*level || dot(a, hd) < 0.0f || dot(ea, ea) > f->tilt_sin2;
+        const bool bad = !*level || off != 0u;
         used = gate(&f->set, bad && !start, dt_s, &f->acc_hold_t, &f->flags, FLAG_ACC_RECOVER,
                     &recovered);
     }
     if (!used) {
-        scale3(ea, 0.0f, ea);
+        memset(&b[EAX - FVM_SPLIT], 0, 3u * sizeof(float));
     }
     return used;
 }
 
-/* Heading error em from the magnetometer: measured east x estimated east, both perpendicular
- * to the estimated down, so em lies along it and never tilts the estimate. Zero when the
- * sample is rejected. @return whether it was used. */
-static NOINLINE bool mag_error(fusion_t *f, const float mag[3], const float hd[3], bool start,
-                               float dt_s, float em[3])
+/* Heading error em (bank b) from the magnetometer: measured east x estimated east, both
+ * perpendicular to the estimated down, so em lies along it and never tilts the estimate. Left
+ * zero when the sample is rejected. @return whether it was used. */
+static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
 {
-    float m_e[3];
     bool used = false;
-    cross(hd, mag, m_e);  /* measured east, times |m_horizontal| / 2 */
-    const float eh2 = dot(m_e, m_e);
+    (void)run(P_MAG_EAST, f, b);               /* measured east, times |m_horizontal| / 2 */
+    const float eh2 = b[EMX - FVM_SPLIT];
     if (eh2 > 1.0e-6f) {
         const float inv = inv_sqrt(eh2);
-        const float ref[2] = { 2.0f * dot(hd, mag),   /* vertical field (down), uT */
-                               2.0f * eh2 * inv };     /* horizontal field, uT */
-        float *learned = &f->mag_ref_v;                /* mag_ref_v, mag_ref_h */
+        float *s0 = &b[S0 - FVM_SPLIT];
+        *s0 = inv;
+        (void)run(P_MAG_REF, f, b);            /* vertical and horizontal field, uT */
         float k = 0.0f;
         if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
             k = 1.0f;
@@ -341,49 +451,25 @@ static NOINLINE bool mag_error(fusion_t *f, const float mag[3], const float hd[3
             k = (k > 1.0f) ? 1.0f : k;
         }
         f->flags |= FUSION_FLAG_MAG_REF;
-        bool bad = false;
-        for (uint8_t i = 0u; i < 2u; i++) {
-            learned[i] += k * (ref[i] - learned[i]);
-            bad = bad || absf(ref[i] - learned[i]) > f->set.mag_reject_ut;
-        }
+        *s0 = k;
+        const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
         bool recovered;
         used = gate(&f->set, bad && !start, dt_s, &f->mag_hold_t, &f->flags, FLAG_MAG_RECOVER,
                     &recovered);
         if (recovered) {
-            learned[0] = ref[0];   /* the field has changed for good: learn the new one */
-            learned[1] = ref[1];
+            /* the field has changed for good: learn the new one */
+            f->mag_ref_v += b[MX - FVM_SPLIT];
+            f->mag_ref_h += b[MY - FVM_SPLIT];
         }
         if (used) {
-            float he[3];   /* estimated east, halved */
-            half_row(f->q, 1u, he);
-            scale3(m_e, inv, m_e);
-            cross(m_e, he, em);
+            *s0 = inv;
+            (void)run(P_MAG_ERR, f, b);
         }
     }
     if (!used) {
-        scale3(em, 0.0f, em);
+        memset(&b[EMX - FVM_SPLIT], 0, 3u * sizeof(float));
     }
     return used;
-}
-
-/* The feedback the next predictions add: bias integral (while still) plus the gains. */
-static NOINLINE void feedback(fusion_t *f, const float ea[3], const float em[3], bool start,
-                              bool integrate, float dt_s, float sample_dt_s)
-{
-    const fusion_settings_t *s = &f->set;
-    const float ka = 2.0f * (start ? s->kp_start : s->kp_acc);
-    const float km = 2.0f * (start ? s->kp_start : s->kp_mag);
-    const float ki2 = integrate ? 2.0f * s->ki * dt_s : 0.0f;
-    const float half = 0.5f * sample_dt_s;
-    float *bias = f->bias_fb;
-    float *fb = f->fb_half;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        float b = *bias + ki2 * (ea[i] + em[i]);
-        b = (b > BIAS_MAX_RADPS) ? BIAS_MAX_RADPS : b;
-        b = (b < -BIAS_MAX_RADPS) ? -BIAS_MAX_RADPS : b;
-        *bias++ = b;
-        *fb++ = (b + ka * ea[i] + km * em[i]) * half;
-    }
 }
 
 void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
@@ -392,33 +478,34 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     if (!(dt_s > 0.0f && dt_s <= 1.0f)) {
         return;
     }
+    float b[SCRATCH_N];
+    scratch_init(b);
     const fusion_settings_t *s = &f->set;
     const bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
     const bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
+    if (acc_ok) {
+        memcpy(&b[AX - FVM_SPLIT], acc_mps2, 3u * sizeof(float));
+    }
+    if (mag_ok) {
+        memcpy(&b[MX - FVM_SPLIT], mag_ut, 3u * sizeof(float));
+    }
+    if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
+        memcpy(&b[WX - FVM_SPLIT], gyr_dps, 3u * sizeof(float));
+    }
     if ((f->flags & FUSION_FLAG_INIT) == 0u || !normalise_q(f)) {
         if (acc_ok) {
-            init_from_sample(f, acc_mps2, mag_ok ? mag_ut : NULL);
+            init_from_sample(f, b, mag_ok);
         }
         return;
     }
-    float hd[3];   /* estimated down, halved */
-    half_row(f->q, 2u, hd);
+    (void)run(P_DOWN, f, b);   /* the estimated down, halved */
     const bool start = f->time_s < s->start_s;
-    float ea[3] = { 0.0f, 0.0f, 0.0f };
-    float em[3] = { 0.0f, 0.0f, 0.0f };
     bool level = false;
-    const bool acc_used = acc_ok && acc_error(f, acc_mps2, hd, start, dt_s, ea, &level);
-    const bool mag_used = mag_ok && mag_error(f, mag_ut, hd, start, dt_s, em);
+    const bool acc_used = acc_ok && acc_error(f, b, start, dt_s, &level);
+    const bool mag_used = mag_ok && mag_error(f, b, start, dt_s);
 
     /* bias integral only while still: rate (bias removed) small and |f| close to g */
-    float w[3] = { 0.0f, 0.0f, 0.0f };
-    if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
-        scale3(gyr_dps, RAD_PER_DEG, w);
-    }
-    for (uint8_t i = 0u; i < 3u; i++) {
-        w[i] += f->bias_fb[i];
-    }
-    if (level && dot(w, w) < s->still_dps * s->still_dps * (RAD_PER_DEG * RAD_PER_DEG)) {
+    if (level && run(P_STILL, f, b) != 0u) {
         if (f->still_t < s->still_s) {
             f->still_t += dt_s;
         }
@@ -438,7 +525,12 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
         fl |= FUSION_FLAG_STILL;
     }
     f->flags = fl;
-    feedback(f, ea, em, start, integrate, dt_s, sample_dt_s);
+    /* the feedback the next predictions add: bias integral (while still) plus the gains */
+    b[KA - FVM_SPLIT] = 2.0f * (start ? s->kp_start : s->kp_acc);
+    b[KM - FVM_SPLIT] = 2.0f * (start ? s->kp_start : s->kp_mag);
+    b[KI2 - FVM_SPLIT] = integrate ? 2.0f * s->ki * dt_s : 0.0f;
+    b[HALF - FVM_SPLIT] = 0.5f * sample_dt_s;
+    (void)run(P_FEEDBACK, f, b);
     if (start) {
         f->time_s += dt_s;
     }
@@ -457,31 +549,36 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
         }
         fusion_predict(f, h);
         if ((f->flags & FUSION_FLAG_INIT) != 0u) {
-            (void)normalise_q(f);   /* a unit q after every step, as callers of one rate expect */
+            (void)normalise_q(f);   /* a unit q after every step, as callers of one rate
+                                       expect */
         }
     }
 }
 
-void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)
+void quat_euler(const float q[4], float e_deg[3])
 {
     /* Roll and pitch are those of the estimated gravity, by the accelerometer's own formulas
      * (specific force = -down); yaw is atan2(R10, R00). Between corrections |q| drifts by less
      * than 1e-3, which scales the rows alike and leaves these ratios alone. */
-    float d[3];
-    float n[3];
-    float e[3];
-    half_row(f->q, 2u, d);
-    half_row(f->q, 1u, e);
-    half_row(f->q, 0u, n);
-    if (!vec_is_valid(d, 1.0f) || !vec_is_valid(e, 1.0f) || !vec_is_valid(n, 1.0f)) {
-        scale3(d, 0.0f, d);   /* cannot happen with clamped inputs: report level, north */
-        n[0] = 1.0f;
-        e[0] = 0.0f;
+    float b[SCRATCH_N];
+    (void)fvm_run(P_EULER, (float *)(uintptr_t)q, b);   /* P_EULER only reads bank a */
+    float *d = &b[AX - FVM_SPLIT];
+    float yaw = (float)atan2f(b[T0 - FVM_SPLIT], b[HX - FVM_SPLIT]);
+    if (!vec_is_valid(d, 1.0f) || !(yaw == yaw)) {
+        memset(d, 0, 3u * sizeof(float));   /* cannot happen with clamped inputs: level, north */
+        yaw = 0.0f;
     }
-    scale3(d, -1.0f, d);
-    angles_accel_roll_pitch(d, roll_deg, pitch_deg);
-    *yaw_deg = angles_wrap360((float)atan2f(e[0], n[0]) * DEG_PER_RAD +
-                              f->set.declination_deg);
+    angles_accel_roll_pitch(d, &e_deg[0], &e_deg[1]);
+    e_deg[2] = angles_wrap360(yaw * DEG_PER_RAD);
+}
+
+void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)
+{
+    float e[3];
+    quat_euler(f->q, e);
+    *roll_deg = e[0];
+    *pitch_deg = e[1];
+    *yaw_deg = angles_wrap360(e[2] + f->set.declination_deg);
 }
 
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3])
