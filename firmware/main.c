@@ -48,6 +48,13 @@ static mpu9250_t imu;
 static app_t app;
 static display_t display;
 
+static void service(void);
+static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
+                                 uint8_t *rdata, uint8_t rlen);
+/* The OLED's bus once the firmware runs: its transfers wait by serving the sensor and the
+ * serial line (set-up and the calibration screens use the plain blocking bus). */
+static const i2c_bus_t display_bus = { display_transfer, delay_ms_kicking, bus_recover, 0 };
+
 static const char *reset_name_P(reset_cause_t cause)
 {
     switch (cause) {
@@ -84,6 +91,7 @@ static void uart_sink(char c)
 /* Background IMU reads: one burst from INT_STATUS per data-ready. */
 typedef struct {
     bool polling;           /* the INT line gave no edge: read on a timer instead */
+    bool due;               /* a data-ready edge waits for the bus */
     bool busy;              /* a burst is running */
     uint32_t started_ms;
     uint32_t last_poll_ms;
@@ -119,13 +127,13 @@ static void reader_step(uint32_t now)
         }
         return;
     }
-    bool due;
     if (reader.polling) {
-        due = (now - reader.last_poll_ms) >= BOARD_POLL_PERIOD_MS;
-    } else {
-        due = extint_take();
+        reader.due = (now - reader.last_poll_ms) >= BOARD_POLL_PERIOD_MS;
+    } else if (extint_take()) {
+        reader.due = true;   /* kept until the bus is free: a display chunk may hold it */
     }
-    if (due && !twi_is_busy()) {
+    if (reader.due && !twi_is_busy()) {
+        reader.due = false;
         reader.reg = 0x3Au;  /* INT_STATUS, first byte of the burst */
         if (twi_start(MPU9250_ADDR, &reader.reg, 1u, reader.buf, mpu9250_burst_len(&imu)) ==
             STATUS_OK) {
@@ -134,6 +142,39 @@ static void reader_step(uint32_t now)
             reader.last_poll_ms = now;
         }
     }
+}
+
+/* Everything but the display: serial input, the sensor, the records. */
+static void service(void)
+{
+    wdt_kick();
+    int16_t c;
+    while ((c = uart_getc()) >= 0) {
+        app_feed_byte(&app, (uint8_t)c);
+    }
+    const uint32_t now = timebase_ms();
+    reader_step(now);
+    app_tick(&app, now);
+}
+
+/* One display transfer that never makes the sensor wait longer than itself: a burst that is
+ * due or running goes first, and the sensor and the serial line are served while it runs. */
+static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
+                                 uint8_t *rdata, uint8_t rlen)
+{
+    (void)ctx;
+    do {
+        service();
+    } while (twi_is_busy() || reader.busy);
+    status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
+    const uint32_t t0 = timebase_ms();
+    while (st == STATUS_OK && twi_is_busy()) {
+        service();
+        if (timebase_ms() - t0 > BOARD_READ_LIMIT_MS) {
+            return twi_wait();   /* bounded: aborts and resets the TWI on time-out */
+        }
+    }
+    return (st == STATUS_OK) ? twi_result() : st;
 }
 
 int main(void)
@@ -185,28 +226,29 @@ int main(void)
     term_puts_P(PSTR("# type 'help' for the commands"));
     term_eol();
 
-    uint16_t shown = 0u;  /* what the OLED shows: 0 = the boot screen */
+    uint16_t shown = 0u;  /* what the OLED shows: 0 = the compass */
+    uint32_t frame_ms = timebase_ms() + BOARD_BOOT_SCREEN_MS;
     for (;;) {
-        wdt_kick();
-        /* the OLED follows the calibration: redrawn only when its state changes (a frame
-         * takes ~23 ms of bus time) */
+        service();
+        /* During a calibration the OLED shows its screen, redrawn only when its state changes;
+         * otherwise the compass, a frame every BOARD_FRAME_MS, sent in chunks between sensor
+         * bursts (display_transfer). */
         const calp_t *cp = &app.calp;
         const uint16_t state = (cp->sensor == CALP_IDLE) ? 0u :
             (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4));
-        if (state != shown) {
-            shown = state;
-            if (state == 0u) {
-                display_show_boot(&display, &imu, app.cal);
-            } else {
+        const uint32_t now = timebase_ms();
+        if (state != 0u) {
+            if (state != shown) {
                 display_show_cal(&display, cp);
             }
+        } else if ((int32_t)(now - frame_ms) >= 0) {
+            frame_ms = now + BOARD_FRAME_MS;
+            compass_view_t view;
+            app_compass_view(&app, &view);
+            display.bus = &display_bus;
+            display_show_compass(&display, &view);
+            display.bus = &bus;
         }
-        int16_t c;
-        while ((c = uart_getc()) >= 0) {
-            app_feed_byte(&app, (uint8_t)c);
-        }
-        const uint32_t now = timebase_ms();
-        reader_step(now);
-        app_tick(&app, now);
+        shown = state;
     }
 }

@@ -12,6 +12,7 @@
 #include "cal_proc.h"
 #include "cal_store.h"
 #include "calib.h"
+#include "compass.h"
 #include "fusion.h"
 #include "line_reader.h"
 #include "motioncal.h"
@@ -109,5 +110,12 @@ void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float 
 
 /** @brief Emit the active stream's record when it is due. */
 void app_tick(app_t *app, uint32_t now_ms);
+
+/**
+ * @brief What the OLED compass shows now: the fused roll, pitch and heading (yaw plus the
+ * declination; unknown without a magnetometer or before the first window), and the status
+ * marks (calibrated, fault, stream on).
+ */
+void app_compass_view(const app_t *app, compass_view_t *view);
 
 #endif /* APP_H */

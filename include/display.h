@@ -25,4 +25,7 @@ void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal);
 /** @brief Calibration screen: which procedure, what to do, what is left (faces, coverage). */
 void display_show_cal(display_t *d, const calp_t *p);
 
+/** @brief The compass: rose, heading digits, roll, pitch and status marks (compass.h). */
+void display_show_compass(display_t *d, const compass_view_t *view);
+
 #endif /* DISPLAY_H */

@@ -684,6 +684,39 @@ void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float 
     PROFILE_MARK(PROFILE_EULER | PROFILE_END);
 }
 
+static int16_t tenths(float deg)
+{
+    return (int16_t)(deg * 10.0f + ((deg < 0.0f) ? -0.5f : 0.5f));
+}
+
+void app_compass_view(const app_t *app, compass_view_t *view)
+{
+    const bool mag = app->dev->has_mag;
+    uint8_t fl = (app->stream != STREAM_OFF) ? COMPASS_STREAM : 0u;
+    const uint8_t all = CALIB_HAS_GYRO | CALIB_HAS_ACCEL | (mag ? CALIB_HAS_MAG : 0u);
+    if (app->cal == CAL_LOADED && (app->calib.flags & all) == all) {
+        fl |= COMPASS_CAL;
+    }
+    if (app->dev->imu == IMU_NONE) {
+        fl |= COMPASS_FAULT;
+    }
+    float e[3] = { 0.0f, 0.0f, 0.0f };
+    int16_t hdg = -1;
+    if ((app->fus.flags & FUSION_FLAG_INIT) != 0u) {
+        app_fused_euler(app, &e[0], &e[1], &e[2]);
+        hdg = tenths(e[2]);
+        hdg = (hdg >= 3600) ? (int16_t)(hdg - 3600) : hdg;
+    }
+    if (!mag) {
+        fl |= COMPASS_NO_MAG;
+        hdg = -1;
+    }
+    view->heading_d10 = hdg;
+    view->roll_d10 = tenths(e[0]);
+    view->pitch_d10 = tenths(e[1]);
+    view->flags = fl;
+}
+
 /* angles: the fused attitude and the compass heading; sensors: each sensor alone, as in the
  * paper's experiments (eqs. 6-7, 11-12, 13-14) */
 static void record_angles(const app_t *app, bool sensors)

@@ -13,11 +13,17 @@
 
 typedef void (*scene_fn)(gfx_page_t *pg, const void *arg);
 
+/* Data bytes per transfer. 16 make 18 bus bytes with the address and the control byte, 405 us
+ * at 400 kHz: short enough that a sensor burst waiting behind one still starts well inside
+ * the MPU9250's 1 ms sample period. */
+#define DISPLAY_CHUNK 16u
+
 static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg)
 {
     /* The page buffer lives on the stack only while a frame is drawn (the 2 KB of SRAM have no
-     * room for a buffer that sits idle between frames). The control byte goes right before the
-     * page's bytes so that one transfer sends both. */
+     * room for a buffer that sits idle between frames). Each chunk goes out with its control
+     * byte written over the byte before it, which the previous chunk has already sent (the
+     * first chunk's is the slot before the page). */
     struct {
         uint8_t ctrl;
         gfx_page_t pg;
@@ -25,11 +31,18 @@ static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg)
     if (!d->present) {
         return;
     }
+    const i2c_bus_t *bus = d->bus;
     for (uint8_t page = 0u; page < GFX_PAGES; page++) {
         gfx_page_begin(&out.pg, page);
         scene(&out.pg, arg);
-        out.ctrl = SSD1306_CTRL_DATA;
-        if (ssd1306_write_page(d->bus, page, &out.ctrl) != STATUS_OK) {
+        status_t st = ssd1306_select_page(bus, page);
+        uint8_t *chunk = &out.ctrl;
+        for (uint8_t k = 0u; k < GFX_WIDTH / DISPLAY_CHUNK && st == STATUS_OK; k++) {
+            *chunk = SSD1306_CTRL_DATA;
+            st = bus->transfer(bus->ctx, SSD1306_ADDR, chunk, DISPLAY_CHUNK + 1u, 0, 0u);
+            chunk += DISPLAY_CHUNK;
+        }
+        if (st != STATUS_OK) {
             d->present = false;
             return;
         }
@@ -92,6 +105,16 @@ static void scene_cal(gfx_page_t *pg, const void *arg)
 NOINLINE void display_show_cal(display_t *d, const calp_t *p)
 {
     display_draw(d, scene_cal, p);
+}
+
+static void scene_compass(gfx_page_t *pg, const void *arg)
+{
+    compass_scene(pg, (const compass_view_t *)arg);
+}
+
+NOINLINE void display_show_compass(display_t *d, const compass_view_t *view)
+{
+    display_draw(d, scene_compass, view);
 }
 
 NOINLINE void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal)

@@ -363,7 +363,10 @@ static void feed_flat_sample(void)
     raw.mag[1] = 1334;
     raw.mag[2] = 2668;
     raw.mag_new = true;
-    app_on_sample(&app, &raw, 0u);
+    /* records come from the means of whole correction windows */
+    for (unsigned i = 0u; i < APP_WINDOW; i++) {
+        app_on_sample(&app, &raw, 0u);
+    }
 }
 
 static void test_app_streams_at_the_set_rate(void)
@@ -412,6 +415,29 @@ static void test_app_angles_record_flat_north(void)
     clear();
     app_tick(&app, 100u);
     CHECK_STR(out, "roll:0.00,pitch:0.00,yaw:2.50,heading:2.50\r\n");
+}
+
+static void test_app_compass_view_follows_the_attitude_and_status(void)
+{
+    compass_view_t v;
+    setup(IMU_MPU9250, true);
+    app_compass_view(&app, &v);
+    CHECK_EQ_INT(v.heading_d10, -1);           /* no window yet: unknown */
+    feed_flat_sample();
+    type("decl 2.5\n");
+    app_compass_view(&app, &v);
+    CHECK_EQ_INT(v.heading_d10, 25);
+    CHECK_EQ_INT(v.roll_d10, 0);
+    CHECK_EQ_INT(v.pitch_d10, 0);
+    CHECK_EQ_INT(v.flags, COMPASS_STREAM);     /* not calibrated, angles stream on */
+    type("stream off\n");
+    app_compass_view(&app, &v);
+    CHECK_EQ_INT(v.flags, 0);
+    setup(IMU_MPU9250, false);
+    feed_flat_sample();
+    app_compass_view(&app, &v);
+    CHECK_EQ_INT(v.heading_d10, -1);
+    CHECK((v.flags & COMPASS_NO_MAG) != 0u);
 }
 
 static void test_line_reader_random_bytes_never_overflow(void)
@@ -467,6 +493,7 @@ int main(void)
     RUN(test_app_streams_at_the_set_rate);
     RUN(test_app_raw_and_motioncal_records);
     RUN(test_app_angles_record_flat_north);
+    RUN(test_app_compass_view_follows_the_attitude_and_status);
     RUN(test_line_reader_random_bytes_never_overflow);
     RUN(test_cmd_parse_numbers_strictly);
     return unit_summary();
