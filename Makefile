@@ -92,7 +92,7 @@ $(HOST_DIR)/marg-magfit: $(HOST_DIR)/tools/marg_magfit.o $(HOST_DIR)/src/mag_fit
 # ---- end marg-magfit
 
 # ---- marg-replay: host replay of the attitude filter (src/fusion.c) on CSV files, BROAD RMSE
-$(HOST_DIR)/marg-replay: $(HOST_DIR)/tools/marg_replay.o $(HOST_DIR)/src/fusion.o \
+$(HOST_DIR)/marg-replay: $(HOST_DIR)/tools/marg_replay.o $(HOST_DIR)/src/fusion.o $(HOST_DIR)/src/fvm.o \
                          $(HOST_DIR)/src/sensor_angles.o
 	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
 # ---- end marg-replay
@@ -136,7 +136,7 @@ test: deps-sim
 # the fusion filter is not in the firmware yet (no room): a small AVR program times it alone
 FUSION_BENCH := $(AVR_DIR)/fusion_bench.elf
 $(FUSION_BENCH): bench/fusion_bench.c src/fusion.c include/fusion.h src/sensor_angles.c
-	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) bench/fusion_bench.c src/fusion.c src/sensor_angles.c \
+	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) bench/fusion_bench.c src/fusion.c src/fvm.c src/sensor_angles.c \
 	    -o $@ -lm
 
 bench: deps-sim

@@ -102,7 +102,7 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     memset(app->win, 0, sizeof app->win);
     app->win_n = 0u;
     app->win_mag = false;
-    fusion_init(&app->fus, NULL);
+    fusion_init(&app->fus);
     gyro_constants(app);
     calp_init(&app->calp);
     motioncal_init(&app->mc);

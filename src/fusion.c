@@ -45,22 +45,6 @@
 #define BIAS_MAX_RADPS 0.35f    /* 20 deg/s: the MPU9250 ZRO tolerance is +-5 deg/s */
 #define MAG_REF_TAU_S 0.25f     /* low-pass of the magnetic reference while it is learned */
 
-const fusion_settings_t fusion_settings_default = {
-    .kp_acc = 0.5f,
-    .kp_mag = 0.1f,
-    .ki = 0.2f,
-    .kp_start = 10.0f,
-    .start_s = 1.5f,
-    .gravity_mps2 = 9.80665f,
-    .acc_reject_mps2 = 0.98f,
-    .acc_reject_deg = 8.0f,
-    .mag_reject_ut = 8.0f,
-    .reject_hold_s = 0.1f,
-    .recovery_s = 10.0f,
-    .still_dps = 5.0f,
-    .still_s = 0.5f,
-    .declination_deg = 0.0f,
-};
 
 static bool is_finite(float x)
 {
@@ -118,13 +102,15 @@ void fusion_reset(fusion_t *f)
     f->flags = 0u;
 }
 
-void fusion_init(fusion_t *f, const fusion_settings_t *settings)
+void fusion_init(fusion_t *f)
 {
-    f->set = (settings != NULL) ? *settings : fusion_settings_default;
-    float g = f->set.gravity_mps2;
-    float t = f->set.acc_reject_mps2;
+    const float g = FUSION_GRAVITY_MPS2;
+    const float t = FUSION_ACC_REJECT_MPS2;
     float lo = (g > t) ? (g - t) : 0.0f;
-    float s = (float)sinf(f->set.acc_reject_deg * RAD_PER_DEG);
+    const float s = (float)sinf(FUSION_ACC_REJECT_DEG * RAD_PER_DEG);
+    const float w = FUSION_STILL_DPS * RAD_PER_DEG;
+    f->still2 = w * w;
+    f->mag_reject_ut = FUSION_MAG_REJECT_UT;
     f->g_lo2 = lo * lo;
     f->g_hi2 = (g + t) * (g + t);
     f->tilt_sin2 = 0.25f * s * s;   /* compared with |unit x half| ^ 2 */
@@ -142,7 +128,7 @@ enum {
     FB0 = FR(fb_half[0]), FB1 = FR(fb_half[1]), FB2 = FR(fb_half[2]),
     B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]),
     REFV = FR(mag_ref_v), REFH = FR(mag_ref_h), TILT2 = FR(tilt_sin2),
-    STILL_DPS = FR(set.still_dps), MAG_REJ = FR(set.mag_reject_ut)
+    STILL2 = FR(still2), MAG_REJ = FR(mag_reject_ut)
 };
 /* The scratch of fusion_correct() and fusion_euler(), bank b: its first floats are constants
  * copied from SCRATCH0, then the inputs and the intermediate vectors. */
@@ -163,7 +149,7 @@ enum {
 #define KI2 T2
 #define HALF S0
 /* q must be first: the quaternion programs also run on a bare q[4] */
-typedef char fusion_scratch_check[(S0 < 64 && FR(set.declination_deg) < FVM_SPLIT &&
+typedef char fusion_scratch_check[(S0 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
                                    FR(q[0]) == 0) ? 1 : -1];
 #define SCRATCH_N (S0 + 1 - FVM_SPLIT)
 
@@ -234,7 +220,7 @@ static const uint8_t P_STILL[] PROGMEM = {
     WX, FVM_K_RAD, FVM_MUL, B0, FVM_ADD, FVM_ST(WX),
     WY, FVM_K_RAD, FVM_MUL, B1, FVM_ADD, FVM_ST(WY),
     WZ, FVM_K_RAD, FVM_MUL, B2, FVM_ADD, FVM_ST(WZ),
-    STILL_DPS, FVM_K_RAD, FVM_MUL, FVM_DUP, FVM_MUL, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
+    STILL2, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
     FVM_END
 };
 /* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half (KA KM KI2 HALF from C) */
@@ -314,7 +300,7 @@ static void init_from_sample(fusion_t *f, float *b, bool mag)
  * length, during which nothing is rejected. Returns true when the sample is to be used.
  * hold points at acc_hold_t or mag_hold_t; the accumulated time (acc_bad_t, mag_bad_t) follows.
  */
-static NOINLINE bool gate(const fusion_settings_t *s, bool bad, float dt, float *hold,
+static NOINLINE bool gate(bool bad, float dt, float *hold,
                           uint8_t *flags, uint8_t recover_flag, bool *recovered)
 {
     float *acc_t = hold + 1;   /* the rejected time follows the hold time in fusion_t */
@@ -329,7 +315,7 @@ static NOINLINE bool gate(const fusion_settings_t *s, bool bad, float dt, float 
         return true;
     }
     if (bad) {
-        *hold = s->reject_hold_s;
+        *hold = FUSION_REJECT_HOLD_S;
         *acc_t += dt;
     } else {
         *hold -= dt;
@@ -338,7 +324,7 @@ static NOINLINE bool gate(const fusion_settings_t *s, bool bad, float dt, float 
             *acc_t = 0.0f;
         }
     }
-    if (*acc_t > s->recovery_s) {
+    if (*acc_t > FUSION_RECOVERY_S) {
         *flags |= recover_flag;
         *recovered = true;
         *hold = 0.0f;
@@ -421,7 +407,7 @@ static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bo
         const uint8_t off = run(P_ACC_ERR, f, b);
         *level = an2 >= f->g_lo2 && an2 <= f->g_hi2;
         const bool bad = !*level || off != 0u;
-        used = gate(&f->set, bad && !start, dt_s, &f->acc_hold_t, &f->flags, FLAG_ACC_RECOVER,
+        used = gate(bad && !start, dt_s, &f->acc_hold_t, &f->flags, FLAG_ACC_RECOVER,
                     &recovered);
     }
     if (!used) {
@@ -454,7 +440,7 @@ static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
         *s0 = k;
         const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
         bool recovered;
-        used = gate(&f->set, bad && !start, dt_s, &f->mag_hold_t, &f->flags, FLAG_MAG_RECOVER,
+        used = gate(bad && !start, dt_s, &f->mag_hold_t, &f->flags, FLAG_MAG_RECOVER,
                     &recovered);
         if (recovered) {
             /* the field has changed for good: learn the new one */
@@ -480,7 +466,6 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     }
     float b[SCRATCH_N];
     scratch_init(b);
-    const fusion_settings_t *s = &f->set;
     const bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
     const bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
     if (acc_ok) {
@@ -499,14 +484,14 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
         return;
     }
     (void)run(P_DOWN, f, b);   /* the estimated down, halved */
-    const bool start = f->time_s < s->start_s;
+    const bool start = f->time_s < FUSION_START_S;
     bool level = false;
     const bool acc_used = acc_ok && acc_error(f, b, start, dt_s, &level);
     const bool mag_used = mag_ok && mag_error(f, b, start, dt_s);
 
     /* bias integral only while still: rate (bias removed) small and |f| close to g */
     if (level && run(P_STILL, f, b) != 0u) {
-        if (f->still_t < s->still_s) {
+        if (f->still_t < FUSION_STILL_S) {
             f->still_t += dt_s;
         }
     } else {
@@ -520,15 +505,15 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     if (mag_ok && !mag_used) {
         fl |= FUSION_FLAG_MAG_REJECTED;
     }
-    const bool integrate = !start && f->still_t >= s->still_s && (acc_used || mag_used);
+    const bool integrate = !start && f->still_t >= FUSION_STILL_S && (acc_used || mag_used);
     if (integrate) {
         fl |= FUSION_FLAG_STILL;
     }
     f->flags = fl;
     /* the feedback the next predictions add: bias integral (while still) plus the gains */
-    b[KA - FVM_SPLIT] = 2.0f * (start ? s->kp_start : s->kp_acc);
-    b[KM - FVM_SPLIT] = 2.0f * (start ? s->kp_start : s->kp_mag);
-    b[KI2 - FVM_SPLIT] = integrate ? 2.0f * s->ki * dt_s : 0.0f;
+    b[KA - FVM_SPLIT] = start ? 2.0f * FUSION_KP_START : 2.0f * FUSION_KP_ACC;
+    b[KM - FVM_SPLIT] = start ? 2.0f * FUSION_KP_START : 2.0f * FUSION_KP_MAG;
+    b[KI2 - FVM_SPLIT] = integrate ? (2.0f * FUSION_KI) * dt_s : 0.0f;
     b[HALF - FVM_SPLIT] = 0.5f * sample_dt_s;
     (void)run(P_FEEDBACK, f, b);
     if (start) {
@@ -578,7 +563,7 @@ void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *y
     quat_euler(f->q, e);
     *roll_deg = e[0];
     *pitch_deg = e[1];
-    *yaw_deg = angles_wrap360(e[2] + f->set.declination_deg);
+    *yaw_deg = e[2];
 }
 
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3])
