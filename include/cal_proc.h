@@ -34,17 +34,18 @@ typedef enum {
 #define CALP_MAG_TIMEOUT_MS  90000u
 #define CALP_MAG_COVERAGE_PCT 90u   /**< direction bins to visit before the fit is tried */
 
-/** Statistics of one block. */
+/** Statistics of one block. Each sensor's sums, sums of squares and previous means lie one
+ * after the other in this order (block_add and the stillness program of cal_proc.c). */
 typedef struct {
-    float g_sum[3];           /* g_sum, g_sq, a_sum, a_sq: in this order (block_add) */
+    float g_sum[3];
     float g_sq[3];
+    float g_prev[3];
     float a_sum[3];
     float a_sq[3];
+    float a_prev[3];
     uint16_t n;
     uint32_t start_ms;
     bool have_prev;
-    float g_prev[3];
-    float a_prev[3];
 } calp_block_t;
 
 typedef struct {
