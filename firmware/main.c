@@ -48,7 +48,7 @@ static mpu9250_t imu;
 static app_t app;
 static display_t display;
 
-static void service(void);
+static bool between_pages(void);
 static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
                                  uint8_t *rdata, uint8_t rlen);
 /* The OLED's bus once the firmware runs: its transfers wait by serving the sensor and the
@@ -144,32 +144,46 @@ static void reader_step(uint32_t now)
     }
 }
 
-/* Everything but the display: serial input, the sensor, the records. */
-static void service(void)
+/* The sensor alone: start a burst that is due, hand a finished one to the app (the per-sample
+ * prediction and window sums; the window's heavier work waits for app_tick()). */
+static NOINLINE void serve_sensor(void)
 {
     wdt_kick();
+    reader_step(timebase_ms());
+}
+
+/* Everything but the display: the sensor, serial input, the window's work, the records. */
+static NOINLINE void service(void)
+{
+    serve_sensor();
     int16_t c;
     while ((c = uart_getc()) >= 0) {
         app_feed_byte(&app, (uint8_t)c);
     }
-    const uint32_t now = timebase_ms();
-    reader_step(now);
-    app_tick(&app, now);
+    app_tick(&app, timebase_ms());
+}
+
+/* Between two pages of a compass frame: the rest of the work; a calibration that has just
+ * been started stops the frame (its own screen follows). */
+static bool between_pages(void)
+{
+    service();
+    return !calp_is_running(&app.calp);
 }
 
 /* One display transfer that never makes the sensor wait longer than itself: a burst that is
- * due or running goes first, and the sensor and the serial line are served while it runs. */
+ * due or running goes first, and the sensor is served while the chunk is on the bus. */
 static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
                                  uint8_t *rdata, uint8_t rlen)
 {
     (void)ctx;
     do {
-        service();
+        serve_sensor();
     } while (twi_is_busy() || reader.busy);
     status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
     const uint32_t t0 = timebase_ms();
     while (st == STATUS_OK && twi_is_busy()) {
-        service();
+        serve_sensor();
         if (timebase_ms() - t0 > BOARD_READ_LIMIT_MS) {
             return twi_wait();   /* bounded: aborts and resets the TWI on time-out */
         }
@@ -177,7 +191,12 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
     return (st == STATUS_OK) ? twi_result() : st;
 }
 
-int main(void)
+/* Set-up and the loop are kept out of main(): whatever gcc inlines into main() stays on the
+ * stack for good (its frame was 159 bytes with everything folded in), while these frames are
+ * gone once they return. */
+#define NOINLINE __attribute__((noinline))
+
+static NOINLINE void setup(void)
 {
     timebase_init();
     uart_init();
@@ -225,10 +244,15 @@ int main(void)
     }
     term_puts_P(PSTR("# type 'help' for the commands"));
     term_eol();
+}
 
-    uint16_t shown = 0u;  /* what the OLED shows: 0 = the compass */
-    uint32_t frame_ms = timebase_ms() + BOARD_BOOT_SCREEN_MS;
-    for (;;) {
+static uint16_t shown;     /* what the OLED shows: 0 = the compass */
+static uint32_t frame_ms;  /* when the next compass frame is due */
+
+/* One pass of the loop: the work, then the display when it is due. */
+static NOINLINE void loop_once(void)
+{
+    {
         service();
         /* During a calibration the OLED shows its screen, redrawn only when its state changes;
          * otherwise the compass, a frame every BOARD_FRAME_MS, sent in chunks between sensor
@@ -246,9 +270,19 @@ int main(void)
             compass_view_t view;
             app_compass_view(&app, &view);
             display.bus = &display_bus;
+            display.between_pages = between_pages;
             display_show_compass(&display, &view);
             display.bus = &bus;
         }
         shown = state;
+    }
+}
+
+int main(void)
+{
+    setup();
+    frame_ms = timebase_ms() + BOARD_BOOT_SCREEN_MS;
+    for (;;) {
+        loop_once();
     }
 }

@@ -56,6 +56,7 @@ typedef struct {
     int32_t win[6];
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
+    uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
     float accel_mps2[3];       /**< last window's mean, body frame, calibrated (while a
                                     calibration runs: the last sample, uncalibrated, for it) */
     float gyro_dps[3];
@@ -101,6 +102,8 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
 #define APP_SAMPLE_HZ 1000u
 /** @brief Samples per correction window: 100 Hz, the magnetometer's rate. */
 #define APP_WINDOW 10u
+#define APP_WIN_READY 0x01u  /**< app_t::win_ready: the means of a window are in */
+#define APP_WIN_MAG 0x02u    /**< ... and a field sample came during it */
 
 /**
  * @brief The fused attitude, aerospace ZYX, degrees; yaw is a true heading (declination added)

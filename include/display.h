@@ -14,6 +14,9 @@
 typedef struct {
     const i2c_bus_t *bus;
     bool present;            /**< the SSD1306 acknowledged its set-up */
+    /** Called between the pages of a compass frame, with no page buffer on the stack (NULL:
+     *  none); false stops the frame. */
+    bool (*between_pages)(void);
 } display_t;
 
 /** @brief Set up the SSD1306; without an answer the display is marked absent. */

@@ -222,6 +222,15 @@ static int board_build_avr(board_t *b, uint64_t start_cycle)
         fprintf(stderr, "marg-sim: simavr does not know the atmega328p\n");
         return -1;
     }
+    /* Development aid, never used by the tests: MARG_SIM_FLASH_KB=64 gives the core more flash
+     * than the ATmega328P's 32 KB, to try a feature before the firmware has been made to fit
+     * (link it with -Wl,--noinhibit-exec). Everything else stays the 328P. */
+    const char *flash_kb = getenv("MARG_SIM_FLASH_KB");
+    if (flash_kb != NULL && atoi(flash_kb) > 32 && atoi(flash_kb) <= 128) {
+        avr->flashend = (uint32_t)atoi(flash_kb) * 1024u - 1u;
+        fprintf(stderr, "marg-sim: development flash of %s KB (not a real ATmega328P)\n",
+                flash_kb);
+    }
     avr_init(avr);
     avr->frequency = BOARD_F_CPU;
     avr_load_firmware(avr, b->fw);
@@ -276,6 +285,14 @@ static void board_destroy_avr(board_t *b)
     eeprom_store_capture(&b->eeprom);
     if (b->host.stack) {
         stack_meter_measure(&b->stack, b->avr);
+        /* development aid: MARG_SIM_SRAM_DUMP=file writes the SRAM (0x100..0x8ff) at exit, so
+         * that the return addresses left below the stack show its deepest call chain */
+        const char *dump = getenv("MARG_SIM_SRAM_DUMP");
+        FILE *f = (dump != NULL) ? fopen(dump, "wb") : NULL;
+        if (f != NULL) {
+            fwrite(&b->avr->data[0x100], 1, 0x800, f);
+            fclose(f);
+        }
     }
     avr_terminate(b->avr);
     free(b->avr);

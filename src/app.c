@@ -102,6 +102,7 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     memset(app->win, 0, sizeof app->win);
     app->win_n = 0u;
     app->win_mag = false;
+    app->win_ready = 0u;
     fusion_init(&app->fus);
     gyro_constants(app);
     calp_init(&app->calp);
@@ -528,15 +529,27 @@ static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
     }
 }
 
-/* The end of a correction window: calibrated means, the gyro-only angles, the correction. */
+/* The end of a correction window, at the sample that completes it: the means (uncalibrated),
+ * and the window is handed over to window_done(). */
+static NOINLINE void window_take(app_t *app)
+{
+    const mpu9250_t *dev = app->dev;
+    imu_accel_mean_mps2(app->win, APP_WINDOW, dev->cfg.accel_fs, app->accel_mps2);
+    imu_gyro_mean_dps(&app->win[3], APP_WINDOW, dev->cfg.gyro_fs, app->gyro_dps);
+    memset(app->win, 0, sizeof app->win);
+    app->win_n = 0u;
+    app->win_ready = (uint8_t)(APP_WIN_READY | (app->win_mag ? APP_WIN_MAG : 0u));
+    app->win_mag = false;
+}
+
+/* The rest of the window's work, later in the main loop (app_tick), where the stack is
+ * shallow: calibration, the gyro-only angles, the correction (fusion_correct() needs about
+ * 250 bytes of stack; a sample may arrive while the display is sending, deep in its calls). */
 static NOINLINE void window_done(app_t *app)
 {
     const mpu9250_t *dev = app->dev;
-    const uint8_t n = app->win_n;
-    imu_accel_mean_mps2(app->win, n, dev->cfg.accel_fs, app->accel_mps2);
-    imu_gyro_mean_dps(&app->win[3], n, dev->cfg.gyro_fs, app->gyro_dps);
-    memset(app->win, 0, sizeof app->win);
-    app->win_n = 0u;
+    const bool win_mag = (app->win_ready & APP_WIN_MAG) != 0u;
+    app->win_ready = 0u;
     calib_apply_accel(&app->calib, app->accel_mps2);
     calib_apply_gyro(&app->calib, app->gyro_dps);
     rec_add(app, 0u, app->accel_mps2, 3u);
@@ -546,7 +559,7 @@ static NOINLINE void window_done(app_t *app)
     if (dev->has_mag && !app->have_mag) {
         return;  /* both start where the compass says: wait for its first sample */
     }
-    const float dt = (float)n / (float)APP_SAMPLE_HZ;
+    const float dt = (float)APP_WINDOW / (float)APP_SAMPLE_HZ;
     if (!app->gyr_started) {
         /* start where the accelerometer and the compass say the board is */
         float e[3];
@@ -559,10 +572,9 @@ static NOINLINE void window_done(app_t *app)
     }
     PROFILE_MARK(PROFILE_CORRECT);
     fusion_correct(&app->fus, app->gyro_dps, app->accel_mps2,
-                   (app->win_mag && dev->has_mag) ? app->mag_ut : 0, dt,
+                   (win_mag && dev->has_mag) ? app->mag_ut : 0, dt,
                    1.0f / (float)APP_SAMPLE_HZ);
     PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
-    app->win_mag = false;
     gyro_constants(app);
 }
 
@@ -598,9 +610,7 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
         app->win_mag = true;
     }
     if (++app->win_n >= APP_WINDOW) {
-        PROFILE_MARK(PROFILE_WINDOW);
-        window_done(app);
-        PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
+        window_take(app);
     }
     PROFILE_MARK(PROFILE_SAMPLE | PROFILE_END);
 }
@@ -739,6 +749,11 @@ static void record_angles(const app_t *app, bool sensors)
 void app_tick(app_t *app, uint32_t now_ms)
 {
     app->last_ms = now_ms;
+    if (app->win_ready != 0u) {
+        PROFILE_MARK(PROFILE_WINDOW);
+        window_done(app);
+        PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
+    }
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
         error_line(PSTR("bad-packet"), PSTR("packet cut short: ignored"));
     }

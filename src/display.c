@@ -4,6 +4,9 @@
  * gfx primitives clip to the page, so no frame buffer is needed.
  */
 #include "display.h"
+
+#include <stddef.h>
+
 #include "pgm.h"
 #include "ssd1306.h"
 
@@ -18,32 +21,35 @@ typedef void (*scene_fn)(gfx_page_t *pg, const void *arg);
  * the MPU9250's 1 ms sample period. */
 #define DISPLAY_CHUNK 16u
 
-static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg)
+/* Render one page and send it in chunks. The page buffer lives on the stack only while its
+ * page is drawn and sent (the 2 KB of SRAM have no room for a buffer that sits idle between
+ * frames). Each chunk goes out with its control byte written over the byte before it, which
+ * the previous chunk has already sent (the first chunk's is the slot before the page). */
+static NOINLINE status_t draw_page(const i2c_bus_t *bus, scene_fn scene, const void *arg,
+                                   uint8_t page)
 {
-    /* The page buffer lives on the stack only while a frame is drawn (the 2 KB of SRAM have no
-     * room for a buffer that sits idle between frames). Each chunk goes out with its control
-     * byte written over the byte before it, which the previous chunk has already sent (the
-     * first chunk's is the slot before the page). */
     struct {
         uint8_t ctrl;
         gfx_page_t pg;
     } out;
-    if (!d->present) {
-        return;
+    gfx_page_begin(&out.pg, page);
+    scene(&out.pg, arg);
+    status_t st = ssd1306_select_page(bus, page);
+    uint8_t *chunk = &out.ctrl;
+    for (uint8_t k = 0u; k < GFX_WIDTH / DISPLAY_CHUNK && st == STATUS_OK; k++) {
+        *chunk = SSD1306_CTRL_DATA;
+        st = bus->transfer(bus->ctx, SSD1306_ADDR, chunk, DISPLAY_CHUNK + 1u, 0, 0u);
+        chunk += DISPLAY_CHUNK;
     }
-    const i2c_bus_t *bus = d->bus;
-    for (uint8_t page = 0u; page < GFX_PAGES; page++) {
-        gfx_page_begin(&out.pg, page);
-        scene(&out.pg, arg);
-        status_t st = ssd1306_select_page(bus, page);
-        uint8_t *chunk = &out.ctrl;
-        for (uint8_t k = 0u; k < GFX_WIDTH / DISPLAY_CHUNK && st == STATUS_OK; k++) {
-            *chunk = SSD1306_CTRL_DATA;
-            st = bus->transfer(bus->ctx, SSD1306_ADDR, chunk, DISPLAY_CHUNK + 1u, 0, 0u);
-            chunk += DISPLAY_CHUNK;
-        }
-        if (st != STATUS_OK) {
+    return st;
+}
+
+static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg, bool hook)
+{
+    for (uint8_t page = 0u; page < GFX_PAGES && d->present; page++) {
+        if (draw_page(d->bus, scene, arg, page) != STATUS_OK) {
             d->present = false;
+        } else if (hook && d->between_pages != NULL && !d->between_pages()) {
             return;
         }
     }
@@ -52,6 +58,7 @@ static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg)
 void display_init(display_t *d, const i2c_bus_t *bus)
 {
     d->bus = bus;
+    d->between_pages = 0;
     d->present = (ssd1306_init(bus) == STATUS_OK);
 }
 
@@ -104,7 +111,7 @@ static void scene_cal(gfx_page_t *pg, const void *arg)
 
 NOINLINE void display_show_cal(display_t *d, const calp_t *p)
 {
-    display_draw(d, scene_cal, p);
+    display_draw(d, scene_cal, p, false);
 }
 
 static void scene_compass(gfx_page_t *pg, const void *arg)
@@ -114,11 +121,11 @@ static void scene_compass(gfx_page_t *pg, const void *arg)
 
 NOINLINE void display_show_compass(display_t *d, const compass_view_t *view)
 {
-    display_draw(d, scene_compass, view);
+    display_draw(d, scene_compass, view, true);
 }
 
 NOINLINE void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal)
 {
     const boot_info_t info = { imu, cal };
-    display_draw(d, scene_boot, &info);
+    display_draw(d, scene_boot, &info, false);
 }

@@ -424,6 +424,7 @@ static void test_app_compass_view_follows_the_attitude_and_status(void)
     app_compass_view(&app, &v);
     CHECK_EQ_INT(v.heading_d10, -1);           /* no window yet: unknown */
     feed_flat_sample();
+    app_tick(&app, 0u);                        /* the window's work is done here */
     type("decl 2.5\n");
     app_compass_view(&app, &v);
     CHECK_EQ_INT(v.heading_d10, 25);
@@ -435,6 +436,7 @@ static void test_app_compass_view_follows_the_attitude_and_status(void)
     CHECK_EQ_INT(v.flags, 0);
     setup(IMU_MPU9250, false);
     feed_flat_sample();
+    app_tick(&app, 0u);
     app_compass_view(&app, &v);
     CHECK_EQ_INT(v.heading_d10, -1);
     CHECK((v.flags & COMPASS_NO_MAG) != 0u);
