@@ -10,7 +10,6 @@
 #define BOARD_H
 
 #define BOARD_INT_SETTLE_MS 20u   /**< no INT edge within this after set-up: poll instead */
-#define BOARD_POLL_PERIOD_MS 1u   /**< polling interval without the INT line (1 kHz ODR) */
 #define BOARD_READ_LIMIT_MS 3u    /**< a background burst taking longer is aborted */
 #define BOARD_BOOT_SCREEN_MS 1500u /**< the boot screen stays this long before the compass */
 #define BOARD_FRAME_MS 90u        /**< compass frame period: 11 frames per second */

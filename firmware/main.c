@@ -7,6 +7,7 @@
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <stdbool.h>
+#include <string.h>
 
 #include <avr/avr_mcu_section.h>
 
@@ -88,58 +89,128 @@ static void uart_sink(char c)
     uart_putc(c);
 }
 
-/* Background IMU reads: one burst from INT_STATUS per data-ready. */
+/*
+ * Background IMU reads from its FIFO, which keeps every sample's accel and gyro (12 bytes at
+ * 1 kHz, 42 ms of them): however long the loop is busy (a record, a correction, a compass
+ * page), no sample is lost and each one is predicted. Asynchronous steps, one transfer at a
+ * time: the count (every second data-ready edge, or every 2 ms without the INT line), then
+ * the samples two at a time, and every 10 ms the magnetometer's copy in EXT_SENS_DATA.
+ */
+enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
+
+#define READ_SAMPLES 2u          /* FIFO samples per transfer: 24 bytes of buffer */
+#define FIFO_POLL_EDGES 2u       /* data-ready edges between two FIFO counts */
+#define MAG_PERIOD_MS 10u        /* the AK8963's 100 Hz */
+
 typedef struct {
-    bool polling;           /* the INT line gave no edge: read on a timer instead */
-    bool due;               /* a data-ready edge waits for the bus */
-    bool busy;              /* a burst is running */
+    bool polling;           /* the INT line gave no edge: count the FIFO on a timer instead */
+    uint8_t phase;          /* RD_*: the transfer on the bus */
+    uint16_t edges;         /* extint_count() at the last FIFO count */
+    uint16_t left;          /* FIFO bytes counted and not read yet */
+    uint16_t lost;          /* FIFO resets (overflow or lost frame alignment), saturating */
     uint32_t started_ms;
-    uint32_t last_poll_ms;
-    uint8_t reg;
-    uint8_t buf[MPU9250_BURST_LEN];
+    uint32_t count_ms;
+    uint32_t mag_ms;
+    uint8_t reg[2];
+    uint8_t buf[READ_SAMPLES * MPU9250_FIFO_SAMPLE];
+    mpu9250_raw_t cur;      /* the latest sample: FIFO data, then the field */
 } reader_t;
 
 static reader_t reader;
+
+static bool reader_begin(uint8_t phase, uint8_t wlen, uint8_t rlen, uint32_t now)
+{
+    if (twi_start(MPU9250_ADDR, reader.reg, wlen, reader.buf, rlen) != STATUS_OK) {
+        return false;
+    }
+    reader.phase = phase;
+    reader.started_ms = now;
+    return true;
+}
+
+/* The transfer that has just ended. */
+static void reader_done(uint32_t now)
+{
+    const uint8_t phase = reader.phase;
+    reader.phase = RD_IDLE;
+    if (twi_result() != STATUS_OK) {
+        reader.left = 0u;   /* count again next time */
+        return;
+    }
+    mpu9250_raw_t *cur = &reader.cur;
+    if (phase == RD_COUNT) {
+        const uint16_t n = (uint16_t)(((uint16_t)(reader.buf[0] & 0x1Fu) << 8) | reader.buf[1]);
+        if (n % MPU9250_FIFO_SAMPLE != 0u || n > MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) {
+            /* full (samples were dropped) or out of step: empty it and start clean */
+            reader.reg[0] = MPU9250_REG_USER_CTRL;
+            reader.reg[1] = mpu9250_fifo_reset_ctrl(&imu);
+            if (reader_begin(RD_RESET, 2u, 0u, now) && reader.lost != UINT16_MAX) {
+                reader.lost++;
+            }
+            return;
+        }
+        reader.left = n;
+    } else if (phase == RD_DATA) {
+        for (const uint8_t *p = reader.buf; p < reader.buf + sizeof reader.buf;
+             p += MPU9250_FIFO_SAMPLE) {
+            mpu9250_decode_fifo(p, cur);
+            app_on_sample(&app, cur, now);
+            cur->mag_new = false;   /* a field sample goes with one gyro sample only */
+        }
+    } else if (phase == RD_MAG) {
+        /* The MPU's master re-reads ST1..ST2 every sample, which clears DRDY within 1 ms of
+         * a measurement: a new measurement is one whose values differ from the last. */
+        int16_t last[3];
+        memcpy(last, cur->mag, sizeof last);
+        mpu9250_decode_mag(&imu, reader.buf, cur);
+        cur->mag_new = cur->mag_new || memcmp(last, cur->mag, sizeof last) != 0;
+    }
+}
 
 static void reader_step(uint32_t now)
 {
     if (imu.imu == IMU_NONE) {
         return;
     }
-    if (reader.busy) {
-        if (twi_is_busy()) {
-            if (now - reader.started_ms > BOARD_READ_LIMIT_MS) {
-                /* bounded: aborts and resets the TWI on time-out; the sample is lost (the
-                 * driver counts it in twi_error_count) */
-                const status_t st = twi_wait();
-                (void)st;
-                reader.busy = false;
-            }
-            return;
-        }
-        reader.busy = false;
-        if (twi_result() == STATUS_OK) {
-            mpu9250_raw_t raw;
-            mpu9250_decode(&imu, reader.buf, &raw);
-            if (raw.fresh) {
-                app_on_sample(&app, &raw, now);
-            }
+    if (reader.phase != RD_IDLE) {
+        if (!twi_is_busy()) {
+            reader_done(now);
+        } else if (now - reader.started_ms > BOARD_READ_LIMIT_MS) {
+            /* bounded: aborts and resets the TWI on time-out (counted in twi_error_count) */
+            const status_t st = twi_wait();
+            (void)st;
+            reader.phase = RD_IDLE;
+            reader.left = 0u;
         }
         return;
     }
-    if (reader.polling) {
-        reader.due = (now - reader.last_poll_ms) >= BOARD_POLL_PERIOD_MS;
-    } else if (extint_take()) {
-        reader.due = true;   /* kept until the bus is free: a display chunk may hold it */
+    if (twi_is_busy()) {
+        return;
     }
-    if (reader.due && !twi_is_busy()) {
-        reader.due = false;
-        reader.reg = 0x3Au;  /* INT_STATUS, first byte of the burst */
-        if (twi_start(MPU9250_ADDR, &reader.reg, 1u, reader.buf, mpu9250_burst_len(&imu)) ==
-            STATUS_OK) {
-            reader.busy = true;
-            reader.started_ms = now;
-            reader.last_poll_ms = now;
+    const uint16_t edges = extint_count();
+    if (reader.left >= MPU9250_FIFO_SAMPLE && app.win_ready != 0u) {
+        /* a finished correction window waits for app_tick(): the next samples wait in the
+         * FIFO rather than start a window that would overwrite it */
+    } else if (reader.left >= MPU9250_FIFO_SAMPLE) {
+        reader.reg[0] = MPU9250_REG_FIFO_DATA;
+        if (reader.left >= sizeof reader.buf && reader_begin(RD_DATA, 1u, sizeof reader.buf, now)) {
+            reader.left = (uint16_t)(reader.left - sizeof reader.buf);
+        } else if (reader.left < sizeof reader.buf) {
+            /* one sample left: read it with the next count (a transfer of a fixed size keeps
+             * the buffer walk simple) */
+            reader.left = 0u;
+        }
+    } else if (imu.has_mag && now - reader.mag_ms >= MAG_PERIOD_MS) {
+        reader.reg[0] = MPU9250_REG_MAG_DATA;
+        if (reader_begin(RD_MAG, 1u, MPU9250_MAG_DATA_LEN, now)) {
+            reader.mag_ms = now;
+        }
+    } else if (reader.polling ? (now - reader.count_ms >= FIFO_POLL_EDGES)
+                              : ((uint16_t)(edges - reader.edges) >= FIFO_POLL_EDGES)) {
+        reader.reg[0] = MPU9250_REG_FIFO_COUNT;
+        if (reader_begin(RD_COUNT, 1u, 2u, now)) {
+            reader.edges = edges;
+            reader.count_ms = now;
         }
     }
 }
@@ -179,7 +250,7 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
     (void)ctx;
     do {
         serve_sensor();
-    } while (twi_is_busy() || reader.busy);
+    } while (twi_is_busy() || reader.phase != RD_IDLE);
     status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
     const uint32_t t0 = timebase_ms();
     while (st == STATUS_OK && twi_is_busy()) {

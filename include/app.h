@@ -71,7 +71,8 @@ typedef struct {
     float gyr_q[4];            /**< gyro-only attitude by integration (eqs. 11-12), q(body->NED) */
     bool gyr_started;          /**< integration initialised from the accelerometer and mag */
     float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
-    float gyr_o[3];            /**< minus the calibrated bias as a half angle per sample, rad */
+    float gyr_o[3];            /**< minus the calibrated bias as a half angle per prediction */
+    int16_t gyr_pair[3];       /**< the first raw gyro sample of a prediction's pair */
     fusion_t fus;              /**< the fused attitude */
     calp_t calp;               /**< the running calibration procedure, if any */
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
@@ -102,6 +103,10 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
 #define APP_SAMPLE_HZ 1000u
 /** @brief Samples per correction window: 100 Hz, the magnetometer's rate. */
 #define APP_WINDOW 10u
+/** Samples per prediction: the quaternion turns by the sum of two samples, 500 times a second
+ *  at 1 kHz (every sample is used; one turn costs about 5,000 cycles, and 1,000 of them a
+ *  second would leave no time for the corrections and the display). A divisor of APP_WINDOW. */
+#define APP_PREDICT_N 2u
 #define APP_WIN_READY 0x01u  /**< app_t::win_ready: the means of a window are in */
 #define APP_WIN_MAG 0x02u    /**< ... and a field sample came during it */
 

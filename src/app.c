@@ -72,9 +72,10 @@ static void rec_clear(app_t *app)
     app->rec_mag_n = 0u;
 }
 
-/* The prediction's per-sample half angle is raw * k + o per body axis: the gyro's scale and
- * chip-to-body signs, the calibrated bias, pi / 180 and half the sample period folded into one
- * multiply-add (recomputed after every correction, so a new calibration takes effect). */
+/* The prediction's half angle is (sum of APP_PREDICT_N raw samples) * k + o per body axis: the
+ * gyro's scale and chip-to-body signs, the calibrated bias, pi / 180 and half the sample
+ * period folded into one multiply-add (recomputed after every correction, so a new
+ * calibration takes effect). */
 static void gyro_constants(app_t *app)
 {
     static const int16_t ONES[3] = { 1, 1, 1 };
@@ -82,7 +83,7 @@ static void gyro_constants(app_t *app)
     imu_gyro_body_dps(ONES, app->dev->cfg.gyro_fs, app->gyr_k);
     for (uint8_t i = 0u; i < 3u; i++) {
         app->gyr_k[i] *= half;
-        app->gyr_o[i] = -app->calib.gyro_bias_dps[i] * half;
+        app->gyr_o[i] = -app->calib.gyro_bias_dps[i] * (half * (float)APP_PREDICT_N);
     }
 }
 
@@ -573,7 +574,7 @@ static NOINLINE void window_done(app_t *app)
     PROFILE_MARK(PROFILE_CORRECT);
     fusion_correct(&app->fus, app->gyro_dps, app->accel_mps2,
                    (win_mag && dev->has_mag) ? app->mag_ut : 0, dt,
-                   1.0f / (float)APP_SAMPLE_HZ);
+                   (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
     PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
     gyro_constants(app);
 }
@@ -583,15 +584,21 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
     const mpu9250_t *dev = app->dev;
     app->raw = *raw;
     app->last_ms = now_ms;
-    /* every sample: the prediction from the gyro, then the window sums */
+    /* every APP_PREDICT_N samples: the prediction from their gyro sum; every sample: the
+     * window sums */
     PROFILE_MARK(PROFILE_SAMPLE);
-    PROFILE_MARK(PROFILE_PREDICT);
-    float h[3];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        h[i] = (float)raw->gyro[i] * app->gyr_k[i] + app->gyr_o[i];
+    if ((app->win_n % APP_PREDICT_N) != APP_PREDICT_N - 1u) {
+        memcpy(app->gyr_pair, raw->gyro, sizeof app->gyr_pair);
+    } else {
+        PROFILE_MARK(PROFILE_PREDICT);
+        float h[3];
+        for (uint8_t i = 0u; i < 3u; i++) {
+            const int32_t sum = (int32_t)raw->gyro[i] + app->gyr_pair[i];
+            h[i] = (float)sum * app->gyr_k[i] + app->gyr_o[i];
+        }
+        fusion_predict(&app->fus, h);
+        PROFILE_MARK(PROFILE_PREDICT | PROFILE_END);
     }
-    fusion_predict(&app->fus, h);
-    PROFILE_MARK(PROFILE_PREDICT | PROFILE_END);
     for (uint8_t i = 0u; i < 3u; i++) {
         app->win[i] += raw->accel[i];
         app->win[3u + i] += raw->gyro[i];

@@ -8,6 +8,7 @@
 #include <stddef.h>
 
 #include "pgm.h"
+#include "profile.h"
 #include "ssd1306.h"
 
 #ifndef FW_VERSION
@@ -32,8 +33,10 @@ static NOINLINE status_t draw_page(const i2c_bus_t *bus, scene_fn scene, const v
         uint8_t ctrl;
         gfx_page_t pg;
     } out;
+    PROFILE_MARK(PROFILE_PAGE);
     gfx_page_begin(&out.pg, page);
     scene(&out.pg, arg);
+    PROFILE_MARK(PROFILE_PAGE | PROFILE_END);
     status_t st = ssd1306_select_page(bus, page);
     uint8_t *chunk = &out.ctrl;
     for (uint8_t k = 0u; k < GFX_WIDTH / DISPLAY_CHUNK && st == STATUS_OK; k++) {

@@ -172,13 +172,22 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
             }
         }
     }
-    /* INT: active high, push-pull, 50 us pulse, cleared by reading INT_STATUS (RM 4.22) */
-    st = mpu_write(dev, MPU9250_REG_INT_PIN_CFG, 0x00u);
-    if (st == STATUS_OK) {
-        st = mpu_write(dev, MPU9250_REG_INT_ENABLE, MPU9250_INT_ENABLE_RAW_RDY);
-    }
-    if (st != STATUS_OK) {
-        return st;
+    /* INT: active high, push-pull, 50 us pulse, cleared by reading INT_STATUS (RM 4.22).
+     * Then the FIFO: every sample's accel and gyro are kept (512 bytes: 42 ms of samples), so
+     * none is lost while the host is busy; a full FIFO drops new samples and keeps its frame
+     * alignment (FIFO_MODE). */
+    const uint8_t tail[] = {
+        MPU9250_REG_INT_PIN_CFG, 0x00u,
+        MPU9250_REG_INT_ENABLE, MPU9250_INT_ENABLE_RAW_RDY,
+        MPU9250_REG_CONFIG, (uint8_t)((cfg->dlpf_cfg & 0x07u) | MPU9250_CONFIG_FIFO_MODE),
+        MPU9250_REG_FIFO_EN, MPU9250_FIFO_EN_ACCEL_GYRO,
+        MPU9250_REG_USER_CTRL, mpu9250_fifo_reset_ctrl(dev),
+    };
+    for (uint8_t i = 0u; i < (uint8_t)sizeof tail; i += 2u) {
+        st = mpu_write(dev, tail[i], tail[i + 1u]);
+        if (st != STATUS_OK) {
+            return st;
+        }
     }
     dev->imu = kind;
     return STATUS_OK;
@@ -207,19 +216,37 @@ void mpu9250_decode(const mpu9250_t *dev, const uint8_t *burst, mpu9250_raw_t *o
         out->gyro[i] = be16(&burst[9u + 2u * i]);
     }
     out->temp = be16(&burst[7]);
+    mpu9250_decode_mag(dev, &burst[15], out);
+}
+
+void mpu9250_decode_fifo(const uint8_t *sample, mpu9250_raw_t *out)
+{
+    out->fresh = true;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        out->accel[i] = be16(&sample[2u * i]);
+        out->gyro[i] = be16(&sample[6u + 2u * i]);
+    }
+}
+
+void mpu9250_decode_mag(const mpu9250_t *dev, const uint8_t *st1_to_st2, mpu9250_raw_t *out)
+{
     if (dev->has_mag) {
-        const uint8_t st1 = burst[15];
-        const uint8_t st2 = burst[22];
         for (uint8_t i = 0u; i < 3u; i++) {
-            out->mag[i] = le16(&burst[16u + 2u * i]);
+            out->mag[i] = le16(&st1_to_st2[1u + 2u * i]);
         }
-        out->mag_new = (st1 & AK8963_ST1_DRDY) != 0u;
-        out->mag_overflow = (st2 & AK8963_ST2_HOFL) != 0u;
+        out->mag_new = (st1_to_st2[0] & AK8963_ST1_DRDY) != 0u;
+        out->mag_overflow = (st1_to_st2[7] & AK8963_ST2_HOFL) != 0u;
     } else {
         out->mag[0] = out->mag[1] = out->mag[2] = 0;
         out->mag_new = false;
         out->mag_overflow = false;
     }
+}
+
+uint8_t mpu9250_fifo_reset_ctrl(const mpu9250_t *dev)
+{
+    return (uint8_t)((dev->has_mag ? MPU9250_USER_CTRL_I2C_MST_EN : 0u) |
+                     MPU9250_USER_CTRL_FIFO_EN | MPU9250_USER_CTRL_FIFO_RST);
 }
 
 status_t mpu9250_read(const mpu9250_t *dev, mpu9250_raw_t *out)
