@@ -115,20 +115,22 @@ typedef struct {
                             a b c d e f g h i (normalised coordinates), l[54] as the mean
                             squared algebraic residual */
         struct {
-            /* over l[0..43] (the solution and the residual stay); the scalars first, so that
-               they lie within the AVR's 6-bit load displacement from the solver */
+            /* over l[0..44] (the solution and the residual stay). mag_fit.c's float stack
+               machine names these by their offset from s (bank a, 40 floats: a[0][0] must lie
+               within) and l[45..54] and res by theirs from l[45] (bank b): keep the order */
             float gamma;   /**< 1 + c'^T A c' */
-            float d;       /**< det A */
-            float dy;      /**< det Y */
+            float d;       /**< det A, then det A' */
+            float dy;      /**< det Y; scratch of the scale and the gates */
             float dz;      /**< det T (frame change), then det Z */
             float lam;     /**< smallest eigenvalue, Newton iterate */
+            float t;       /**< scratch of the programs */
             float mu[3];   /**< centre in the sensor frame (frame change), then mean of the
                                 normalised coordinates */
-            float a[3][3]; /**< A */
-            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
-                                frame T from the begin to the frame change), then scratch */
-            float g[3][3]; /**< adjugate, then the covariance product */
             float h[3][3]; /**< adjugate, covariance */
+            float g[3][3]; /**< adjugate, then the covariance product */
+            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
+                                frame T from the begin to the frame change), then M - lam I */
+            float a[3][3]; /**< A */
         } e;
     } u;
     mag_fit_result_t res;
@@ -179,8 +181,9 @@ bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg);
 
 /**
- * @brief Run one bounded step of the solve: at most 13,000 AVR cycles (0.81 ms) measured in
- * simavr; a whole solve is about 65 steps and 525,000 cycles (33 ms), the frame change included.
+ * @brief Run one bounded step of the solve: at most 15,500 AVR cycles (0.97 ms) measured in
+ * simavr; a whole solve is about 67 steps and 700,000 cycles (44 ms), the frame change included
+ * (most of its float arithmetic runs on fvm.h's stack machine: less flash, more cycles).
  * @return MAG_FIT_BUSY while more steps are needed, then the final status (repeated if called
  * again).
  */
