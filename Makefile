@@ -87,7 +87,7 @@ $(HOST_DIR)/sim/mpu9250_model.o: sim/mpu9250_model.c sim/mpu9250_model.h
 	$(HOST_CC) $(HOST_CFLAGS) -Isim -c $< -o $@
 
 # ---- marg-magfit: host command line of the magnetometer ellipsoid fit (src/mag_fit.c on CSV files)
-$(HOST_DIR)/marg-magfit: $(HOST_DIR)/tools/marg_magfit.o $(HOST_DIR)/src/mag_fit.o
+$(HOST_DIR)/marg-magfit: $(HOST_DIR)/tools/marg_magfit.o $(HOST_DIR)/src/mag_fit.o $(HOST_DIR)/src/fvm.o
 	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
 # ---- end marg-magfit
 

@@ -18,6 +18,7 @@
 #include "mpu9250.h"
 #include "nvm.h"
 #include "pgm.h"
+#include "profile.h"
 #include "term.h"
 #include "timebase.h"
 #include "twi.h"
@@ -139,11 +140,15 @@ static void reader_done(uint32_t now)
     }
     mpu9250_raw_t *cur = &reader.cur;
     if (phase == RD_COUNT) {
+        PROFILE_MARK(PROFILE_READ);
+        PROFILE_MARK(PROFILE_READ | PROFILE_END);
         const uint16_t n = (uint16_t)(((uint16_t)(reader.buf[0] & 0x1Fu) << 8) | reader.buf[1]);
         if (n % MPU9250_FIFO_SAMPLE != 0u || n > MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) {
             /* full (samples were dropped) or out of step: empty it and start clean */
             reader.reg[0] = MPU9250_REG_USER_CTRL;
             reader.reg[1] = mpu9250_fifo_reset_ctrl(&imu);
+            PROFILE_MARK(PROFILE_FIFO_RESET);
+            PROFILE_MARK(PROFILE_FIFO_RESET | PROFILE_END);
             if (reader_begin(RD_RESET, 2u, 0u, now) && reader.lost != UINT16_MAX) {
                 reader.lost++;
             }
@@ -151,12 +156,14 @@ static void reader_done(uint32_t now)
         }
         reader.left = n;
     } else if (phase == RD_DATA) {
+        PROFILE_MARK(PROFILE_FIFO_READ);
         for (const uint8_t *p = reader.buf; p < reader.buf + sizeof reader.buf;
              p += MPU9250_FIFO_SAMPLE) {
             mpu9250_decode_fifo(p, cur);
             app_on_sample(&app, cur, now);
             cur->mag_new = false;   /* a field sample goes with one gyro sample only */
         }
+        PROFILE_MARK(PROFILE_FIFO_READ | PROFILE_END);
     } else if (phase == RD_MAG) {
         /* The MPU's master re-reads ST1..ST2 every sample, which clears DRDY within 1 ms of
          * a measurement: a new measurement is one whose values differ from the last. */
@@ -342,7 +349,9 @@ static NOINLINE void loop_once(void)
             app_compass_view(&app, &view);
             display.bus = &display_bus;
             display.between_pages = between_pages;
+            PROFILE_MARK(PROFILE_FRAME);
             display_show_compass(&display, &view);
+            PROFILE_MARK(PROFILE_FRAME | PROFILE_END);
             display.bus = &bus;
         }
         shown = state;

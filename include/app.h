@@ -57,6 +57,8 @@ typedef struct {
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
     uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
+    uint8_t corr_n;            /**< windows since the last correction */
+    bool corr_mag;             /**< ... and a field sample came during them */
     float accel_mps2[3];       /**< last window's mean, body frame, calibrated (while a
                                     calibration runs: the last sample, uncalibrated, for it) */
     float gyro_dps[3];
@@ -107,6 +109,9 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
  *  at 1 kHz (every sample is used; one turn costs about 5,000 cycles, and 1,000 of them a
  *  second would leave no time for the corrections and the display). A divisor of APP_WINDOW. */
 #define APP_PREDICT_N 2u
+/** Windows per correction: 50 corrections a second (one costs about 40,000 cycles; BROAD's
+ *  error at that rate: test_replay.sh). The records still get every window's means. */
+#define APP_CORRECT_EVERY 2u
 #define APP_WIN_READY 0x01u  /**< app_t::win_ready: the means of a window are in */
 #define APP_WIN_MAG 0x02u    /**< ... and a field sample came during it */
 

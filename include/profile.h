@@ -26,6 +26,9 @@
 #define PROFILE_READ      10u  /**< decoding one burst into a sample (before app_on_sample) */
 #define PROFILE_SLEEP     11u  /**< the CPU asleep with nothing to do (the idle share) */
 #define PROFILE_TWI_ISR   12u  /**< one TWI interrupt (a bus byte) */
+#define PROFILE_FIFO_RESET 13u /**< the IMU's FIFO emptied (full or out of step): samples lost */
+#define PROFILE_FIFO_READ 14u  /**< decoding and predicting one FIFO transfer's samples */
+#define PROFILE_FRAME     15u  /**< one compass frame, all its pages and what runs between */
 #define PROFILE_END       0x80u
 
 #endif /* PROFILE_H */

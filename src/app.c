@@ -104,6 +104,8 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->win_n = 0u;
     app->win_mag = false;
     app->win_ready = 0u;
+    app->corr_n = 0u;
+    app->corr_mag = false;
     fusion_init(&app->fus);
     gyro_constants(app);
     calp_init(&app->calp);
@@ -571,11 +573,19 @@ static NOINLINE void window_done(app_t *app)
     } else {
         gyro_integrate(app, dt);
     }
+    /* the correction every APP_CORRECT_EVERY windows, on the last window's means and with the
+     * field if one came since the last correction */
+    app->corr_mag = app->corr_mag || win_mag;
+    if (++app->corr_n < APP_CORRECT_EVERY) {
+        return;
+    }
     PROFILE_MARK(PROFILE_CORRECT);
     fusion_correct(&app->fus, app->gyro_dps, app->accel_mps2,
-                   (win_mag && dev->has_mag) ? app->mag_ut : 0, dt,
-                   (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
+                   (app->corr_mag && dev->has_mag) ? app->mag_ut : 0,
+                   dt * (float)APP_CORRECT_EVERY, (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
     PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
+    app->corr_n = 0u;
+    app->corr_mag = false;
     gyro_constants(app);
 }
 
@@ -741,8 +751,11 @@ static void record_angles(const app_t *app, bool sensors)
     float v[9];
     angles_accel_roll_pitch(app->rec, &v[0], &v[1]);
     v[5] = heading_of(app, &app->rec[6], v[0], v[1]);
-    quat_euler(app->gyr_q, &v[2]);
-    app_fused_euler(app, &v[6], &v[7], &v[8]);
+    if (sensors) {
+        quat_euler(app->gyr_q, &v[2]);   /* each Euler conversion costs about 20,000 cycles */
+    } else {
+        app_fused_euler(app, &v[6], &v[7], &v[8]);
+    }
     static const uint8_t PICK[2][6] PROGMEM = { { 6u, 7u, 8u, 5u, 0u, 0u },
                                                 { 0u, 1u, 2u, 3u, 4u, 5u } };
     const uint8_t n = sensors ? 6u : 4u;
