@@ -195,9 +195,8 @@ static void reader_step(uint32_t now)
         return;
     }
     const uint16_t edges = extint_count();
-    if (reader.left >= MPU9250_FIFO_SAMPLE && app.win_ready != 0u) {
-        /* a finished correction window waits for app_tick(): the next samples wait in the
-         * FIFO rather than start a window that would overwrite it */
+    if (reader.left >= MPU9250_FIFO_SAMPLE && !app_sample_room(&app, READ_SAMPLES)) {
+        /* windows wait for app_tick(): the next samples wait in the FIFO */
     } else if (reader.left >= MPU9250_FIFO_SAMPLE) {
         reader.reg[0] = MPU9250_REG_FIFO_DATA;
         if (reader.left >= sizeof reader.buf && reader_begin(RD_DATA, 1u, sizeof reader.buf, now)) {

@@ -57,7 +57,9 @@ typedef struct {
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
     uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
+    uint8_t win_took;          /**< samples in the window that waits (>= APP_WINDOW) */
     uint8_t corr_n;            /**< windows since the last correction */
+    uint8_t corr_samples;      /**< ... and their samples */
     bool corr_mag;             /**< ... and a field sample came during them */
     float accel_mps2[3];       /**< last window's mean, body frame, calibrated (while a
                                     calibration runs: the last sample, uncalibrated, for it) */
@@ -75,6 +77,7 @@ typedef struct {
     float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
     float gyr_o[3];            /**< minus the calibrated bias as a half angle per prediction */
     int16_t gyr_pair[3];       /**< the first raw gyro sample of a prediction's pair */
+    uint8_t pair_n;            /**< samples in gyr_pair (0 or 1) */
     fusion_t fus;              /**< the fused attitude */
     calp_t calp;               /**< the running calibration procedure, if any */
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
@@ -105,6 +108,9 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
 #define APP_SAMPLE_HZ 1000u
 /** @brief Samples per correction window: 100 Hz, the magnetometer's rate. */
 #define APP_WINDOW 10u
+/** A window grows while the previous one waits for app_tick(), up to this many samples; the
+ *  reader leaves further samples in the IMU's FIFO until there is room (app_sample_room). */
+#define APP_WINDOW_MAX 40u
 /** Samples per prediction: the quaternion turns by the sum of two samples, 500 times a second
  *  at 1 kHz (every sample is used; one turn costs about 5,000 cycles, and 1,000 of them a
  *  second would leave no time for the corrections and the display). A divisor of APP_WINDOW. */
@@ -123,6 +129,10 @@ void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float 
 
 /** @brief Emit the active stream's record when it is due. */
 void app_tick(app_t *app, uint32_t now_ms);
+
+/** @brief Whether n more samples can be given to app_on_sample() now (a window that has
+ *  grown to APP_WINDOW_MAX while the previous one waits must not grow further). */
+bool app_sample_room(const app_t *app, uint8_t n);
 
 /**
  * @brief What the OLED compass shows now: the fused roll, pitch and heading (yaw plus the

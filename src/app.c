@@ -105,7 +105,9 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->win_mag = false;
     app->win_ready = 0u;
     app->corr_n = 0u;
+    app->corr_samples = 0u;
     app->corr_mag = false;
+    app->pair_n = 0u;
     fusion_init(&app->fus);
     gyro_constants(app);
     calp_init(&app->calp);
@@ -533,13 +535,16 @@ static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
 }
 
 /* The end of a correction window, at the sample that completes it: the means (uncalibrated),
- * and the window is handed over to window_done(). */
+ * and the window is handed over to window_done(). While the previous one still waits, the
+ * window simply grows (up to APP_WINDOW_MAX samples): no sample is dropped and nothing waits. */
 static NOINLINE void window_take(app_t *app)
 {
     const mpu9250_t *dev = app->dev;
-    imu_accel_mean_mps2(app->win, APP_WINDOW, dev->cfg.accel_fs, app->accel_mps2);
-    imu_gyro_mean_dps(&app->win[3], APP_WINDOW, dev->cfg.gyro_fs, app->gyro_dps);
+    const uint8_t n = app->win_n;
+    imu_accel_mean_mps2(app->win, n, dev->cfg.accel_fs, app->accel_mps2);
+    imu_gyro_mean_dps(&app->win[3], n, dev->cfg.gyro_fs, app->gyro_dps);
     memset(app->win, 0, sizeof app->win);
+    app->win_took = n;
     app->win_n = 0u;
     app->win_ready = (uint8_t)(APP_WIN_READY | (app->win_mag ? APP_WIN_MAG : 0u));
     app->win_mag = false;
@@ -562,7 +567,8 @@ static NOINLINE void window_done(app_t *app)
     if (dev->has_mag && !app->have_mag) {
         return;  /* both start where the compass says: wait for its first sample */
     }
-    const float dt = (float)APP_WINDOW / (float)APP_SAMPLE_HZ;
+    const float dt = (float)app->win_took / (float)APP_SAMPLE_HZ;
+    app->corr_samples = (uint8_t)(app->corr_samples + app->win_took);
     if (!app->gyr_started) {
         /* start where the accelerometer and the compass say the board is */
         float e[3];
@@ -582,9 +588,11 @@ static NOINLINE void window_done(app_t *app)
     PROFILE_MARK(PROFILE_CORRECT);
     fusion_correct(&app->fus, app->gyro_dps, app->accel_mps2,
                    (app->corr_mag && dev->has_mag) ? app->mag_ut : 0,
-                   dt * (float)APP_CORRECT_EVERY, (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
+                   (float)app->corr_samples / (float)APP_SAMPLE_HZ,
+                   (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
     PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
     app->corr_n = 0u;
+    app->corr_samples = 0u;
     app->corr_mag = false;
     gyro_constants(app);
 }
@@ -597,9 +605,11 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
     /* every APP_PREDICT_N samples: the prediction from their gyro sum; every sample: the
      * window sums */
     PROFILE_MARK(PROFILE_SAMPLE);
-    if ((app->win_n % APP_PREDICT_N) != APP_PREDICT_N - 1u) {
+    if (app->pair_n == 0u) {
         memcpy(app->gyr_pair, raw->gyro, sizeof app->gyr_pair);
+        app->pair_n = 1u;
     } else {
+        app->pair_n = 0u;
         PROFILE_MARK(PROFILE_PREDICT);
         float h[3];
         for (uint8_t i = 0u; i < 3u; i++) {
@@ -626,7 +636,7 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
         app->have_mag = true;
         app->win_mag = true;
     }
-    if (++app->win_n >= APP_WINDOW) {
+    if (++app->win_n >= APP_WINDOW && app->win_ready == 0u) {
         window_take(app);
     }
     PROFILE_MARK(PROFILE_SAMPLE | PROFILE_END);
@@ -764,6 +774,11 @@ static void record_angles(const app_t *app, bool sensors)
         term_fixed(v[PGM_READ_U8(&PICK[sensors ? 1u : 0u][i])], 2u);
     }
     term_eol();
+}
+
+bool app_sample_room(const app_t *app, uint8_t n)
+{
+    return app->win_ready == 0u || app->win_n + n <= APP_WINDOW_MAX;
 }
 
 void app_tick(app_t *app, uint32_t now_ms)

@@ -423,8 +423,10 @@ static void test_app_compass_view_follows_the_attitude_and_status(void)
     setup(IMU_MPU9250, true);
     app_compass_view(&app, &v);
     CHECK_EQ_INT(v.heading_d10, -1);           /* no window yet: unknown */
-    feed_flat_sample();
-    app_tick(&app, 0u);                        /* the window's work is done here */
+    for (unsigned w = 0u; w < APP_CORRECT_EVERY; w++) {
+        feed_flat_sample();
+        app_tick(&app, 0u);                    /* the window's work is done here */
+    }
     type("decl 2.5\n");
     app_compass_view(&app, &v);
     CHECK_EQ_INT(v.heading_d10, 25);
