@@ -105,6 +105,17 @@ bool calp_is_running(const calp_t *p);
  */
 void *calp_scratch(calp_t *p);
 
+/** Where calp_result() lies in the work area: after the first 124 bytes of calp_scratch (the
+ *  caller's EEPROM buffer while it saves the result) and after the accelerometer's face means,
+ *  inside the magnetometer fit's sums (all no longer needed when a procedure finishes). */
+#define CALP_RESULT_OFFSET 128u
+
+/**
+ * @brief A calib_t in the work area for calp_feed()'s @p out: the caller needs none of its own
+ * (117 bytes of the deepest stack path). Valid from a CALP_DONE until the next calp_feed().
+ */
+calib_t *calp_result(calp_t *p);
+
 /**
  * @brief One accelerometer + gyro sample, uncalibrated, body frame (m/s^2, deg/s).
  * @param cal the calibration in force: a finished procedure copies it to @p out and replaces

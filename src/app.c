@@ -521,15 +521,16 @@ static NOINLINE void rec_add(app_t *app, uint8_t first, const float *src, uint8_
 /* Feed the running procedure (it works on uncalibrated values) and store what it produces. */
 static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
 {
-    calib_t next;
-    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, app->accel_mps2);
-    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, app->gyro_dps);
+    float acc[3];   /* not app->accel_mps2: a finished window's means may wait there */
+    float gyr[3];
+    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, acc);
+    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, gyr);
     if (mag_ok) {
         calp_feed_mag(&app->calp, app->raw.mag);
     }
-    const calp_event_t ev = calp_feed(&app->calp, app->accel_mps2, app->gyro_dps, now_ms,
-                                      &app->calib, &next);
-    if (ev == CALP_DONE && save(app, &next)) {
+    calib_t *next = calp_result(&app->calp);
+    const calp_event_t ev = calp_feed(&app->calp, acc, gyr, now_ms, &app->calib, next);
+    if (ev == CALP_DONE && save(app, next)) {
         app->cal = CAL_LOADED;
     }
 }

@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include <string.h>
 #include "cal_proc.h"
+#include "cal_store.h"
 #include "fvm.h"
 #include "status.h"
 #include "imu_units.h"
@@ -111,6 +112,19 @@ void calp_init(calp_t *p)
 bool calp_is_running(const calp_t *p)
 {
     return p->sensor != CALP_IDLE || p->next != CALP_IDLE;
+}
+
+/* calp_result()'s place: past the face means and the caller's 124-byte buffer, inside the
+ * fit's sums (C99 has no static assert: a negative array size fails the build) */
+typedef char calp_result_check[(CALP_RESULT_OFFSET >= sizeof(((calp_t *)0)->u.accel) &&
+                                CALP_RESULT_OFFSET >= sizeof(cal_store_buf_t) &&
+                                CALP_RESULT_OFFSET % 4u == 0u &&
+                                CALP_RESULT_OFFSET + sizeof(calib_t) <= sizeof(mag_fit_t)) ? 1 :
+                               -1];
+
+calib_t *calp_result(calp_t *p)
+{
+    return (calib_t *)(void *)((uint8_t *)&p->u + CALP_RESULT_OFFSET);
 }
 
 void *calp_scratch(calp_t *p)
