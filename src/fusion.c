@@ -46,44 +46,32 @@
 #define MAG_REF_TAU_S 0.25f     /* low-pass of the magnetic reference while it is learned */
 
 
-static bool is_finite(float x)
+/* The bits of a float: for x >= 0 (and +NaN, +inf) their order as integers is that of the
+ * values, so a comparison of two floats whose signs are known costs an integer compare instead
+ * of a float call; a NaN or inf has larger bits (with the sign cleared) than any finite value. */
+static uint32_t fbits(float x)
 {
-    return (x == x) && (x <= 3.0e38f) && (x >= -3.0e38f);
+    uint32_t u;
+    memcpy(&u, &x, sizeof u);
+    return u;
 }
 
-static float absf(float x)
-{
-    return (x < 0.0f) ? -x : x;
-}
+#define ABS_BITS(u) ((u) & 0x7FFFFFFFul)
+#define FINITE_ABS_BITS 0x7F800000ul   /* ABS_BITS(x) < this: x is finite */
 
+/* v != NULL and |v[i]| <= max for each (so finite), max finite */
 static bool vec_is_valid(const float *v, float max)
 {
     if (v == NULL) {
         return false;
     }
+    const uint32_t m = fbits(max);
     for (uint8_t i = 0u; i < 3u; i++) {
-        if (!is_finite(v[i]) || absf(v[i]) > max) {
+        if (ABS_BITS(fbits(*v++)) > m) {
             return false;
         }
     }
     return true;
-}
-
-/*
- * 1/sqrt(x) with one Newton step and the constants of Moroz et al. (2018): relative error below
- * 6.5e-4, which only scales a vector we then use as a direction. Three multiplications instead
- * of a sqrt and a division (about 1,000 AVR cycles). x must be positive and finite.
- */
-static float inv_sqrt(float x)
-{
-    union {
-        float f;
-        uint32_t i;
-    } u;
-    u.f = x;
-    u.i = 0x5F1FFFF9ul - (u.i >> 1);
-    u.f *= 0.703952253f * (2.38924456f - x * u.f * u.f);
-    return u.f;
 }
 
 /* fusion_reset() clears the floats from q to mag_ref_h as one run (C99 has no static assert:
@@ -126,8 +114,9 @@ void fusion_init(fusion_t *f)
 enum {
     Q0 = FR(q[0]), Q1 = FR(q[1]), Q2 = FR(q[2]), Q3 = FR(q[3]),
     FB0 = FR(fb_half[0]), FB1 = FR(fb_half[1]), FB2 = FR(fb_half[2]),
-    B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]),
-    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h), TILT2 = FR(tilt_sin2),
+    B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]), TIME = FR(time_s),
+    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h), GLO2 = FR(g_lo2), GHI2 = FR(g_hi2),
+    TILT2 = FR(tilt_sin2),
     STILL2 = FR(still2), MAG_REJ = FR(mag_reject_ut)
 };
 /* The scratch of fusion_correct() and fusion_euler(), bank b: its first floats are constants
@@ -148,6 +137,7 @@ enum {
 #define KM T1
 #define KI2 T2
 #define HALF S0
+#define DT_START AX   /* free by then */
 /* q must be first: the quaternion programs also run on a bare q[4] */
 typedef char fusion_scratch_check[(S0 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
                                    FR(q[0]) == 0) ? 1 : -1];
@@ -182,18 +172,22 @@ static void scratch_init(float *b)
     memcpy_P(b, SCRATCH0, sizeof SCRATCH0);
 }
 
-/* |acc|^2 into T1 */
-static const uint8_t P_ACC_N2[] PROGMEM = { DOT(AX, AY, AZ, AX, AY, AZ), FVM_ST(T1), FVM_END };
-/* a = acc S0 (S0 = -1/|acc|), ea = a x hd; flags: bit 1 the measured and the estimated down
- * disagree by more than 90 deg, bit 0 |ea|^2 > tilt_sin2 */
+/* |acc|^2 into T1 and S0 */
+static const uint8_t P_ACC_N2[] PROGMEM = {
+    DOT(AX, AY, AZ, AX, AY, AZ), FVM_DUP, FVM_ST(T1), FVM_ST(S0), FVM_END
+};
+/* a = -acc S0 (S0 = 1/|acc|), ea = a x hd; flags: bit 3 |acc|^2 (T1) < g_lo2, bit 2 |acc|^2 >
+ * g_hi2, bit 1 the measured and the estimated down disagree by more than 90 deg, bit 0
+ * |ea|^2 > tilt_sin2 */
 static const uint8_t P_ACC_ERR[] PROGMEM = {
+    GLO2, T1, FVM_GT, T1, GHI2, FVM_GT, S0, FVM_NEG, FVM_ST(S0),
     SCALE3(AX, AY, AZ, S0), CROSS(AX, AY, AZ, HX, HY, HZ, EAX, EAY, EAZ),
     FVM_K_0, DOT(AX, AY, AZ, HX, HY, HZ), FVM_GT, DOT(EAX, EAY, EAZ, EAX, EAY, EAZ), TILT2,
     FVM_GT, FVM_END
 };
-/* measured east T = hd x m; |T|^2 into EMX (em comes last) */
+/* measured east T = hd x m; |T|^2 into S0 */
 static const uint8_t P_MAG_EAST[] PROGMEM = {
-    CROSS(HX, HY, HZ, MX, MY, MZ, T0, T1, T2), DOT(T0, T1, T2, T0, T1, T2), FVM_ST(EMX), FVM_END
+    CROSS(HX, HY, HZ, MX, MY, MZ, T0, T1, T2), DOT(T0, T1, T2, T0, T1, T2), FVM_ST(S0), FVM_END
 };
 /* the measured field's vertical (2 hd . m) into MX and horizontal (2 |T|^2 S0 = 2 |T|) into
  * MY; m is not needed after this */
@@ -202,13 +196,19 @@ static const uint8_t P_MAG_REF[] PROGMEM = {
     T0, T0, FVM_MUL, T1, T1, FVM_MUL, FVM_ADD, T2, T2, FVM_MUL, FVM_ADD, S0, FVM_MUL,
     FVM_K_2, FVM_MUL, FVM_ST(MY), FVM_ST(MX), FVM_END
 };
-/* learned += S0 (measured - learned); then MX, MY = measured - learned, and the flags say
- * which of them exceeds mag_reject_ut */
+/* learned += k (measured - learned), k = min(4 MZ, 1) (MZ is dt while the reference is
+ * learned, 0 after, 1 for the first one: a low-pass of MAG_REF_TAU_S = 1/4 s); then MX, MY =
+ * measured - learned, and the flags say which of them exceeds mag_reject_ut */
 static const uint8_t P_MAG_LEARN[] PROGMEM = {
-    REFV, MX, REFV, FVM_SUB, S0, FVM_MUL, FVM_ADD, FVM_ST(REFV),
-    REFH, MY, REFH, FVM_SUB, S0, FVM_MUL, FVM_ADD, FVM_ST(REFH),
+    MZ, FVM_K_2, FVM_K_2, FVM_MUL, FVM_MUL, FVM_K_1, FVM_MIN, FVM_ST(MZ),
+    REFV, MX, REFV, FVM_SUB, MZ, FVM_MUL, FVM_ADD, FVM_ST(REFV),
+    REFH, MY, REFH, FVM_SUB, MZ, FVM_MUL, FVM_ADD, FVM_ST(REFH),
     MX, REFV, FVM_SUB, FVM_DUP, FVM_ST(MX), FVM_ABS, MAG_REJ, FVM_GT,
     MY, REFH, FVM_SUB, FVM_DUP, FVM_ST(MY), FVM_ABS, MAG_REJ, FVM_GT, FVM_END
+};
+/* the field has changed for good: learn the new one (learned += MX, MY) */
+static const uint8_t P_MAG_RELEARN[] PROGMEM = {
+    REFV, MX, FVM_ADD, FVM_ST(REFV), REFH, MY, FVM_ADD, FVM_ST(REFH), FVM_END
 };
 /* em = (T S0) x (estimated east, halved) */
 static const uint8_t P_MAG_ERR[] PROGMEM = {
@@ -223,14 +223,17 @@ static const uint8_t P_STILL[] PROGMEM = {
     STILL2, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
     FVM_END
 };
-/* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half (KA KM KI2 HALF from C) */
+/* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half; time_s += DT_START (KA KM
+ * from C; KI2 = dt or 0, times 2 FUSION_KI = 2/5 here; HALF = sample_dt, halved here) */
 #define FEEDBACK_AXIS(b, ea, em, fb)                                                        \
     b, KI2, ea, em, FVM_ADD, FVM_MUL, FVM_ADD, C_BMAX, FVM_MIN, C_BMAX, FVM_NEG, FVM_MAX,   \
     FVM_DUP, FVM_ST(b), KA, ea, FVM_MUL, FVM_ADD, KM, em, FVM_MUL, FVM_ADD, HALF, FVM_MUL, \
     FVM_ST(fb)
 static const uint8_t P_FEEDBACK[] PROGMEM = {
+    KI2, FVM_K_2, FVM_K_2, FVM_K_2, FVM_MUL, FVM_K_1, FVM_ADD, FVM_DIV, FVM_MUL, FVM_ST(KI2),
+    HALF, FVM_K_HALF, FVM_MUL, FVM_ST(HALF),
     FEEDBACK_AXIS(B0, EAX, EMX, FB0), FEEDBACK_AXIS(B1, EAY, EMY, FB1),
-    FEEDBACK_AXIS(B2, EAZ, EMZ, FB2), FVM_END
+    FEEDBACK_AXIS(B2, EAZ, EMZ, FB2), TIME, DT_START, FVM_ADD, FVM_ST(TIME), FVM_END
 };
 /* the estimated down halved into H */
 static const uint8_t P_DOWN[] PROGMEM = { ROW_DOWN(HX, HY, HZ), FVM_END };
@@ -238,6 +241,12 @@ static const uint8_t P_DOWN[] PROGMEM = { ROW_DOWN(HX, HY, HZ), FVM_END };
 static const uint8_t P_NORM2[] PROGMEM = {
     DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_ST(S0), FVM_END
 };
+/* the scale of q from S0 = |q|^2: near 1 a Newton step of 1/sqrt from 1 (error
+ * 3/8 (n2 - 1)^2), else 1/sqrt(n2) */
+static const uint8_t P_SC_NEAR[] PROGMEM = {
+    FVM_K_1, FVM_K_HALF, FVM_ADD, FVM_K_HALF, S0, FVM_MUL, FVM_SUB, FVM_ST(S0), FVM_END
+};
+static const uint8_t P_SC_FAR[] PROGMEM = { FVM_K_1, S0, FVM_SQRT, FVM_DIV, FVM_ST(S0), FVM_END };
 /* q *= S0 */
 static const uint8_t P_QSCALE[] PROGMEM = { SCALE3(Q1, Q2, Q3, S0), Q0, S0, FVM_MUL,
                                             FVM_ST(Q0), FVM_END };
@@ -297,58 +306,97 @@ static void init_from_sample(fusion_t *f, float *b, bool mag)
  * reject_hold_s; rejected time accumulates (x-io Fusion's recovery trigger: +1 per rejected
  * second, -1/9 per accepted second, so it only fires when > 90 % of samples are rejected).
  * When it passes recovery_s the sensor is trusted again for a recovery window of the same
- * length, during which nothing is rejected. Returns true when the sample is to be used.
- * hold points at acc_hold_t or mag_hold_t; the accumulated time (acc_bad_t, mag_bad_t) follows.
+ * length, during which nothing is rejected. Returns GATE_USED when the sample is to be used,
+ * with GATE_RECOVERED when the recovery starts now. hold points at acc_hold_t or mag_hold_t; the
+ * accumulated time (acc_bad_t, mag_bad_t) follows: the programs run on them as bank a.
  */
-static NOINLINE bool gate(bool bad, float dt, float *hold,
-                          uint8_t *flags, uint8_t recover_flag, bool *recovered)
+static const float GATE_K[3] PROGMEM = { FUSION_REJECT_HOLD_S, FUSION_RECOVERY_S, 1.0f / 9.0f };
+/* the registers of the gate programs: a = hold (then the rejected time), b = GATE_K, dt */
+enum { G_HOLD = 0, G_BAD_T = 1, G_HOLD_S = FVM_SPLIT, G_RECOVERY_S, G_NINTH, G_DT };
+/* recovering: rejected time -= dt (not below 0), hold = 0; flag: the time is still > 0 */
+static const uint8_t P_GATE_RECOVERING[] PROGMEM = {
+    G_BAD_T, G_DT, FVM_SUB, FVM_K_0, FVM_MAX, FVM_DUP, FVM_ST(G_BAD_T), FVM_K_0, FVM_GT,
+    FVM_K_0, FVM_ST(G_HOLD), FVM_END
+};
+/* a bad sample: hold = hold time, rejected time += dt; a good one: hold -= dt, rejected time
+ * -= dt / 9 (not below 0). Then the flags: bit 1 rejected time > recovery time, bit 0 hold > 0 */
+#define GATE_FLAGS G_BAD_T, G_RECOVERY_S, FVM_GT, G_HOLD, FVM_K_0, FVM_GT, FVM_END
+static const uint8_t P_GATE_BAD[] PROGMEM = {
+    G_HOLD_S, FVM_ST(G_HOLD), G_BAD_T, G_DT, FVM_ADD, FVM_ST(G_BAD_T), GATE_FLAGS
+};
+static const uint8_t P_GATE_GOOD[] PROGMEM = {
+    G_HOLD, G_DT, FVM_SUB, FVM_ST(G_HOLD),
+    G_BAD_T, G_DT, G_NINTH, FVM_MUL, FVM_SUB, FVM_K_0, FVM_MAX, FVM_ST(G_BAD_T), GATE_FLAGS
+};
+
+#define GATE_USED 1u
+#define GATE_RECOVERED 2u
+
+static NOINLINE uint8_t gate(fusion_t *f, bool bad, float dt, float *hold, uint8_t recover_flag)
 {
-    float *acc_t = hold + 1;   /* the rejected time follows the hold time in fusion_t */
-    *recovered = false;
-    if ((*flags & recover_flag) != 0u) {
-        *acc_t -= dt;
-        if (*acc_t <= 0.0f) {
-            *acc_t = 0.0f;
-            *flags &= (uint8_t)~recover_flag;
+    float g[4];   /* GATE_K, then dt */
+    memcpy_P(g, GATE_K, sizeof GATE_K);
+    g[G_DT - FVM_SPLIT] = dt;
+    if ((f->flags & recover_flag) != 0u) {
+        if (fvm_run(P_GATE_RECOVERING, hold, g) == 0u) {
+            f->flags &= (uint8_t)~recover_flag;
         }
+        return GATE_USED;
+    }
+    const uint8_t r = fvm_run(bad ? P_GATE_BAD : P_GATE_GOOD, hold, g);
+    if ((r & 2u) != 0u) {
+        f->flags |= recover_flag;
         *hold = 0.0f;
-        return true;
+        return GATE_USED | GATE_RECOVERED;
     }
-    if (bad) {
-        *hold = FUSION_REJECT_HOLD_S;
-        *acc_t += dt;
-    } else {
-        *hold -= dt;
-        *acc_t -= dt * (1.0f / 9.0f);
-        if (*acc_t < 0.0f) {
-            *acc_t = 0.0f;
-        }
-    }
-    if (*acc_t > FUSION_RECOVERY_S) {
-        *flags |= recover_flag;
-        *recovered = true;
-        *hold = 0.0f;
-        return true;
-    }
-    return !(*hold > 0.0f);
+    return (r == 0u) ? GATE_USED : 0u;
 }
 
 #define FLAG_ACC_RECOVER 0x20u
 #define FLAG_MAG_RECOVER 0x40u
 
-void quat_turn(float q[4], const float h[3])
+/*
+ * q += q (x) (0, h) as a loop over its twelve products instead of unrolled sums (12 multiplies
+ * and 12 adds were about 650 bytes). Output n is q[n] plus three products q[i] h[j], i running
+ * over the other three components in ascending order (the order of the sums as written out, so
+ * the rounding is the same). The components below n have already been overwritten: they are
+ * read from o, where each is saved when the walk passes it; those above n from q. The table
+ * gives for each product 4 j in bits 2-3, bit 0 when it is subtracted, bit 1 when it is the
+ * first with i > n, bit 4 when it is the last of its output.
+ */
+#define TT(j, above, neg, last) ((uint8_t)(((j) << 2) | ((above) << 1) | (neg) | ((last) << 4)))
+static const uint8_t TURN[12] PROGMEM = {
+    TT(0, 1, 1, 0), TT(1, 0, 1, 0), TT(2, 0, 1, 1),   /* w - x hx - y hy - z hz */
+    TT(0, 0, 0, 0), TT(2, 1, 0, 0), TT(1, 0, 1, 1),   /* x + w hx + y hz - z hy */
+    TT(1, 0, 0, 0), TT(2, 0, 1, 0), TT(0, 1, 0, 1),   /* y + w hy - x hz + z hx */
+    TT(2, 0, 0, 0), TT(1, 0, 0, 0), TT(0, 0, 1, 1)    /* z + w hz + x hy - y hx */
+};
+
+NOINLINE void quat_turn(float q[4], const float h[3])
 {
-    const float x = h[0];
-    const float y = h[1];
-    const float z = h[2];
-    const float qw = q[0];
-    const float qx = q[1];
-    const float qy = q[2];
-    const float qz = q[3];
-    q[0] = qw - qx * x - qy * y - qz * z;
-    q[1] = qx + qw * x + qy * z - qz * y;
-    q[2] = qy + qw * y - qx * z + qz * x;
-    q[3] = qz + qw * z + qx * y - qy * x;
+    float o[3];
+    const uint8_t *t = TURN;
+    float *out = q;
+    do {
+        float acc = *out;
+        float *qp = o;
+        uint8_t e;
+        do {
+            e = PGM_READ_U8(t);
+            t++;
+            if ((e & 2u) != 0u) {
+                *qp = *out;   /* o[n] = q[n], before it is overwritten */
+                qp = out + 1;
+            }
+            const float *hp = (const float *)(const void *)((const uint8_t *)h + (e & 0x0Cu));
+            float p = *qp++ * *hp;
+            if ((e & 1u) != 0u) {
+                p = -p;
+            }
+            acc += p;
+        } while ((e & 0x10u) == 0u);
+        *out++ = acc;
+    } while (t != TURN + sizeof TURN);
 }
 
 void fusion_predict(fusion_t *f, const float half_angle_rad[3])
@@ -368,16 +416,17 @@ bool quat_normalise(float q[4])
 {
     float b[SCRATCH_N];
     (void)fvm_run(P_NORM2, q, b);
-    const float n2 = b[S0 - FVM_SPLIT];
-    float sc;
-    if (n2 > 0.98f && n2 < 1.02f) {
-        sc = 1.5f - 0.5f * n2;   /* Newton step of 1/sqrt from 1: error 3/8 (n2 - 1)^2 */
-    } else if (n2 > 1.0e-12f && is_finite(n2)) {
-        sc = 1.0f / (float)sqrtf(n2);
+    /* n2 >= 0 or NaN: its bits order it (fbits); -NaN and -0 fail both tests */
+    const uint32_t n2 = fbits(b[S0 - FVM_SPLIT]);
+    const uint8_t *sc;
+    if (n2 > fbits(0.98f) && n2 < fbits(1.02f)) {
+        sc = P_SC_NEAR;
+    } else if (n2 > fbits(1.0e-12f) && n2 < FINITE_ABS_BITS) {
+        sc = P_SC_FAR;
     } else {
         return false;
     }
-    b[S0 - FVM_SPLIT] = sc;
+    (void)fvm_run(sc, q, b);
     (void)fvm_run(P_QSCALE, q, b);
     return true;
 }
@@ -393,90 +442,109 @@ static bool normalise_q(fusion_t *f)
     return false;
 }
 
+/*
+ * 1/sqrt(x) with one Newton step and the constants of Moroz et al. (2018): relative error below
+ * 6.5e-4, which only scales a vector we then use as a direction. Three multiplications instead
+ * of a sqrt and a division (about 1,000 AVR cycles). x must be positive and finite.
+ */
+static float inv_sqrt(float x)
+{
+    union {
+        float f;
+        uint32_t i;
+    } u;
+    u.f = x;
+    u.i = 0x5F1FFFF9ul - (u.i >> 1);
+    u.f *= 0.703952253f * (2.38924456f - x * u.f * u.f);
+    return u.f;
+}
+
+/* Run prog, which leaves r = |v|^2 (finite, >= 0) in S0; unless r is tiny, S0 = 1/|v|. */
+static NOINLINE bool unit_scale(const uint8_t *prog, fusion_t *f, float *b)
+{
+    float *s0 = &b[S0 - FVM_SPLIT];
+    (void)run(prog, f, b);
+    if (fbits(*s0) <= fbits(1.0e-6f)) {
+        return false;
+    }
+    *s0 = inv_sqrt(*s0);
+    return true;
+}
+
 /* Tilt error ea (bank b) = (measured down) x (estimated down) / 2 from the accelerometer, left
  * zero when the sample is rejected. @return whether it was used; *level: |f| is close to g. */
 static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bool *level)
 {
-    (void)run(P_ACC_N2, f, b);
-    const float an2 = b[T1 - FVM_SPLIT];
-    bool used = false;
-    bool recovered;
     *level = false;
-    if (an2 > 1.0e-6f) {
-        b[S0 - FVM_SPLIT] = -inv_sqrt(an2);
+    if (unit_scale(P_ACC_N2, f, b)) {
         const uint8_t off = run(P_ACC_ERR, f, b);
-        *level = an2 >= f->g_lo2 && an2 <= f->g_hi2;
-        const bool bad = !*level || off != 0u;
-        used = gate(bad && !start, dt_s, &f->acc_hold_t, &f->flags, FLAG_ACC_RECOVER,
-                    &recovered);
+        *level = (off & 0x0Cu) == 0u;
+        if ((gate(f, off != 0u && !start, dt_s, &f->acc_hold_t, FLAG_ACC_RECOVER) &
+             GATE_USED) != 0u) {
+            return true;
+        }
     }
-    if (!used) {
-        memset(&b[EAX - FVM_SPLIT], 0, 3u * sizeof(float));
-    }
-    return used;
+    memset(&b[EAX - FVM_SPLIT], 0, 3u * sizeof(float));
+    return false;
 }
 
 /* Heading error em (bank b) from the magnetometer: measured east x estimated east, both
  * perpendicular to the estimated down, so em lies along it and never tilts the estimate. Left
- * zero when the sample is rejected. @return whether it was used. */
+ * zero (as scratch_init() made it) when the sample is rejected. @return whether it was used. */
 static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
 {
-    bool used = false;
-    (void)run(P_MAG_EAST, f, b);               /* measured east, times |m_horizontal| / 2 */
-    const float eh2 = b[EMX - FVM_SPLIT];
-    if (eh2 > 1.0e-6f) {
-        const float inv = inv_sqrt(eh2);
-        float *s0 = &b[S0 - FVM_SPLIT];
-        *s0 = inv;
-        (void)run(P_MAG_REF, f, b);            /* vertical and horizontal field, uT */
-        float k = 0.0f;
-        if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
-            k = 1.0f;
-        } else if (start) {
-            k = dt_s * (1.0f / MAG_REF_TAU_S);
-            k = (k > 1.0f) ? 1.0f : k;
-        }
-        f->flags |= FUSION_FLAG_MAG_REF;
-        *s0 = k;
-        const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
-        bool recovered;
-        used = gate(bad && !start, dt_s, &f->mag_hold_t, &f->flags, FLAG_MAG_RECOVER,
-                    &recovered);
-        if (recovered) {
-            /* the field has changed for good: learn the new one */
-            f->mag_ref_v += b[MX - FVM_SPLIT];
-            f->mag_ref_h += b[MY - FVM_SPLIT];
-        }
-        if (used) {
-            *s0 = inv;
-            (void)run(P_MAG_ERR, f, b);
-        }
+    if (!unit_scale(P_MAG_EAST, f, b)) {      /* measured east, times |m_horizontal| / 2 */
+        return false;
     }
-    if (!used) {
-        memset(&b[EMX - FVM_SPLIT], 0, 3u * sizeof(float));
+    (void)run(P_MAG_REF, f, b);               /* vertical and horizontal field, uT */
+    float k = 0.0f;                           /* the reference's low-pass: P_MAG_LEARN */
+    if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
+        k = 1.0f;
+    } else if (start) {
+        k = dt_s;
     }
-    return used;
+    f->flags |= FUSION_FLAG_MAG_REF;
+    b[MZ - FVM_SPLIT] = k;
+    const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
+    const uint8_t g = gate(f, bad && !start, dt_s, &f->mag_hold_t, FLAG_MAG_RECOVER);
+    if ((g & GATE_RECOVERED) != 0u) {
+        (void)run(P_MAG_RELEARN, f, b);
+    }
+    if ((g & GATE_USED) == 0u) {
+        return false;
+    }
+    (void)run(P_MAG_ERR, f, b);
+    return true;
+}
+
+/* the gains of the feedback, times 2 (the errors are halved): start-up, then running */
+static const float GAINS[2][2] PROGMEM = {
+    { 2.0f * FUSION_KP_START, 2.0f * FUSION_KP_START },
+    { 2.0f * FUSION_KP_ACC, 2.0f * FUSION_KP_MAG }
+};
+
+/* v into dst when it is valid (vec_is_valid) */
+static NOINLINE bool take(float *dst, const float *v, float max)
+{
+    if (!vec_is_valid(v, max)) {
+        return false;
+    }
+    memcpy(dst, v, 3u * sizeof(float));
+    return true;
 }
 
 void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
                     const float *mag_ut, float dt_s, float sample_dt_s)
 {
-    if (!(dt_s > 0.0f && dt_s <= 1.0f)) {
+    /* dt_s in (0, 1]: its bits in [1, bits(1)] (negatives, -0, NaN and inf are outside) */
+    if (fbits(dt_s) - 1u >= fbits(1.0f)) {
         return;
     }
     float b[SCRATCH_N];
     scratch_init(b);
-    const bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
-    const bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
-    if (acc_ok) {
-        memcpy(&b[AX - FVM_SPLIT], acc_mps2, 3u * sizeof(float));
-    }
-    if (mag_ok) {
-        memcpy(&b[MX - FVM_SPLIT], mag_ut, 3u * sizeof(float));
-    }
-    if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
-        memcpy(&b[WX - FVM_SPLIT], gyr_dps, 3u * sizeof(float));
-    }
+    const bool acc_ok = take(&b[AX - FVM_SPLIT], acc_mps2, ACC_MAX_MPS2);
+    const bool mag_ok = take(&b[MX - FVM_SPLIT], mag_ut, MAG_MAX_UT);
+    (void)take(&b[WX - FVM_SPLIT], gyr_dps, GYRO_MAX_DPS);
     if ((f->flags & FUSION_FLAG_INIT) == 0u || !normalise_q(f)) {
         if (acc_ok) {
             init_from_sample(f, b, mag_ok);
@@ -484,14 +552,15 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
         return;
     }
     (void)run(P_DOWN, f, b);   /* the estimated down, halved */
-    const bool start = f->time_s < FUSION_START_S;
+    /* the times are >= 0 and finite: compared by their bits */
+    const bool start = fbits(f->time_s) < fbits(FUSION_START_S);
     bool level = false;
     const bool acc_used = acc_ok && acc_error(f, b, start, dt_s, &level);
     const bool mag_used = mag_ok && mag_error(f, b, start, dt_s);
 
     /* bias integral only while still: rate (bias removed) small and |f| close to g */
     if (level && run(P_STILL, f, b) != 0u) {
-        if (f->still_t < FUSION_STILL_S) {
+        if (fbits(f->still_t) < fbits(FUSION_STILL_S)) {
             f->still_t += dt_s;
         }
     } else {
@@ -505,20 +574,18 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     if (mag_ok && !mag_used) {
         fl |= FUSION_FLAG_MAG_REJECTED;
     }
-    const bool integrate = !start && f->still_t >= FUSION_STILL_S && (acc_used || mag_used);
+    const bool integrate = !start && fbits(f->still_t) >= fbits(FUSION_STILL_S) &&
+                           (acc_used || mag_used);
     if (integrate) {
         fl |= FUSION_FLAG_STILL;
     }
     f->flags = fl;
     /* the feedback the next predictions add: bias integral (while still) plus the gains */
-    b[KA - FVM_SPLIT] = start ? 2.0f * FUSION_KP_START : 2.0f * FUSION_KP_ACC;
-    b[KM - FVM_SPLIT] = start ? 2.0f * FUSION_KP_START : 2.0f * FUSION_KP_MAG;
-    b[KI2 - FVM_SPLIT] = integrate ? (2.0f * FUSION_KI) * dt_s : 0.0f;
-    b[HALF - FVM_SPLIT] = 0.5f * sample_dt_s;
+    memcpy_P(&b[KA - FVM_SPLIT], GAINS[start ? 0 : 1], sizeof GAINS[0]);
+    b[KI2 - FVM_SPLIT] = integrate ? dt_s : 0.0f;   /* P_FEEDBACK: times 2 FUSION_KI */
+    b[HALF - FVM_SPLIT] = sample_dt_s;               /* P_FEEDBACK: halved */
+    b[DT_START - FVM_SPLIT] = start ? dt_s : 0.0f;   /* time_s += this */
     (void)run(P_FEEDBACK, f, b);
-    if (start) {
-        f->time_s += dt_s;
-    }
 }
 
 void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
