@@ -335,8 +335,10 @@ static NOINLINE void loop_once(void)
          * otherwise the compass, a frame every BOARD_FRAME_MS, sent in chunks between sensor
          * bursts (display_transfer). */
         const calp_t *cp = &app.calp;
-        const uint16_t state = (cp->sensor == CALP_IDLE) ? 0u :
-            (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4));
+        /* between the procedures of a chain the compass does not come back (its frame must
+         * not run while a procedure may start) */
+        const uint16_t state = !calp_is_running(cp) ? 0u :
+            (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4) | 0x100u);
         const uint32_t now = timebase_ms();
         if (state != 0u) {
             if (state != shown) {

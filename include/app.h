@@ -57,6 +57,7 @@ typedef struct {
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
     uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
+    uint8_t cal_pending;       /**< APP_CAL_*: a sample (and a field) for the procedure */
     uint8_t win_took;          /**< samples in the window that waits (>= APP_WINDOW) */
     uint8_t corr_n;            /**< windows since the last correction */
     uint8_t corr_samples;      /**< ... and their samples */
@@ -120,6 +121,8 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
 #define APP_CORRECT_EVERY 2u
 #define APP_WIN_READY 0x01u  /**< app_t::win_ready: the means of a window are in */
 #define APP_WIN_MAG 0x02u    /**< ... and a field sample came during it */
+#define APP_CAL_SAMPLE 0x01u /**< app_t::cal_pending: app->raw is new for the procedure */
+#define APP_CAL_MAG 0x02u    /**< ... and so is its field */
 
 /**
  * @brief The fused attitude, aerospace ZYX, degrees; yaw is a true heading (declination added)

@@ -25,7 +25,7 @@
 #include <stdint.h>
 
 #define FVM_SPLIT 40u   /**< registers below come from a, the rest from b */
-#define FVM_DEPTH 8u    /**< the value stack's depth */
+#define FVM_DEPTH 6u    /**< the value stack's depth (the deepest program needs 5) */
 
 #define FVM_ST(i) ((uint8_t)(0x40u | (i)))   /**< pop into register i */
 

@@ -16,6 +16,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <stdarg.h>
+#include <stdio.h>
 #include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
@@ -215,6 +216,36 @@ static void board_ssd_init_quiet(board_t *b)
     }
 }
 
+/* Development aid: MARG_SIM_SP_TRACE=file samples SP every 23 cycles and writes, at exit,
+ * the live stack (SP+1 .. RAMEND) at its lowest point, preceded by that SP: the exact call
+ * chain of the deepest moment (tools read it with the ELF's return addresses). */
+static struct {
+    uint16_t min_sp;
+    uint8_t live[0x800];
+} g_sp_trace = { 0xFFFFu, { 0 } };
+
+static avr_cycle_count_t sp_trace_cb(struct avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    const uint16_t sp = (uint16_t)(avr->data[0x5D] | (avr->data[0x5E] << 8));
+    if (sp < g_sp_trace.min_sp && sp >= 0x100u && sp <= 0x8FFu) {
+        g_sp_trace.min_sp = sp;
+        memcpy(g_sp_trace.live, &avr->data[sp + 1u], 0x8FFu - sp);
+    }
+    return when + 23u;
+}
+
+static void sp_trace_save(void)
+{
+    const char *path = getenv("MARG_SIM_SP_TRACE");
+    FILE *f = (path != NULL && g_sp_trace.min_sp != 0xFFFFu) ? fopen(path, "wb") : NULL;
+    if (f != NULL) {
+        fwrite(&g_sp_trace.min_sp, 2, 1, f);
+        fwrite(g_sp_trace.live, 1, 0x8FFu - g_sp_trace.min_sp, f);
+        fclose(f);
+    }
+}
+
 static int board_build_avr(board_t *b, uint64_t start_cycle)
 {
     struct avr_t *avr = avr_make_mcu_by_name("atmega328p");
@@ -240,6 +271,9 @@ static int board_build_avr(board_t *b, uint64_t start_cycle)
     avr->log = LOG_WARNING;
     avr->cycle = start_cycle;      /* no timer is pending yet: safe to move the clock */
     avr->data[REG_MCUSR] = MCUSR_PORF;
+    if (getenv("MARG_SIM_SP_TRACE") != NULL) {
+        avr_cycle_timer_register(avr, 23u, sp_trace_cb, NULL);
+    }
     b->avr = avr;
     b->halted = false;
     b->pending_reset = -1;
@@ -287,6 +321,7 @@ static void board_destroy_avr(board_t *b)
         stack_meter_measure(&b->stack, b->avr);
         /* development aid: MARG_SIM_SRAM_DUMP=file writes the SRAM (0x100..0x8ff) at exit, so
          * that the return addresses left below the stack show its deepest call chain */
+        sp_trace_save();
         const char *dump = getenv("MARG_SIM_SRAM_DUMP");
         FILE *f = (dump != NULL) ? fopen(dump, "wb") : NULL;
         if (f != NULL) {

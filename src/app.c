@@ -3,6 +3,7 @@
  * @brief Commands, boot report and data records (PROTOCOL.md).
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 #include "app.h"
 #include "cmd_parse.h"
@@ -104,6 +105,7 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->win_n = 0u;
     app->win_mag = false;
     app->win_ready = 0u;
+    app->cal_pending = 0u;
     app->corr_n = 0u;
     app->corr_samples = 0u;
     app->corr_mag = false;
@@ -227,6 +229,14 @@ static NOINLINE bool save(app_t *app, const calib_t *next)
     if (scratch == 0 || cal_store_save_with(app->nvm, next, scratch) != STATUS_OK) {
         bad_argument(PSTR("implausible value: not stored"));
         return false;
+    }
+    /* A new sensor calibration (anything before the declination) makes the old estimates
+     * wrong by a constant the filter would take many seconds to find (a tilt or heading error
+     * above its rejection limits is even held off for its 10 s recovery): start both over
+     * from the calibrated sensors (the fast start, under 2 s). */
+    if (memcmp(next, &app->calib, offsetof(calib_t, decl_deg)) != 0) {
+        fusion_reset(&app->fus);
+        app->gyr_started = false;
     }
     app->calib = *next;
     return true;
@@ -626,7 +636,11 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
     }
     const bool mag_ok = dev->has_mag && raw->mag_new && !raw->mag_overflow;
     if (calp_is_running(&app->calp)) {
-        calibrate(app, mag_ok, now_ms);
+        /* fed from app_tick() with the latest sample: a procedure's steps (the fit's solve,
+         * its messages) need more stack than the sample path has (it may run inside a
+         * display transfer) */
+        app->cal_pending = (uint8_t)(app->cal_pending | APP_CAL_SAMPLE |
+                                     (mag_ok ? APP_CAL_MAG : 0u));
     }
     if (mag_ok) {
         imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
@@ -785,6 +799,11 @@ bool app_sample_room(const app_t *app, uint8_t n)
 void app_tick(app_t *app, uint32_t now_ms)
 {
     app->last_ms = now_ms;
+    if (app->cal_pending != 0u) {
+        const bool mag = (app->cal_pending & APP_CAL_MAG) != 0u;
+        app->cal_pending = 0u;
+        calibrate(app, mag, now_ms);
+    }
     if (app->win_ready != 0u) {
         PROFILE_MARK(PROFILE_WINDOW);
         window_done(app);

@@ -143,6 +143,22 @@ typedef char fusion_scratch_check[(S0 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
                                    FR(q[0]) == 0) ? 1 : -1];
 #define SCRATCH_N (S0 + 1 - FVM_SPLIT)
 
+/* The quaternion programs run on a bare q[4] (bank a) with scratch of their own, numbered from
+ * the start of bank b so that their callers' arrays are small (they sit on deep stack paths:
+ * the gyro-only integration, the records, the compass). */
+enum {
+    QN = FVM_SPLIT,            /* quat_normalise: |q|^2, then the scale */
+    QD0 = FVM_SPLIT, QD1, QD2, /* quat_euler: minus the down row (a specific force) */
+    QN0, QN1, QN2,             /* ... the north row */
+    QE0, QE1, QE2,             /* ... the east row */
+    QC0 = FVM_SPLIT, QC1, QC2, /* quat_from_euler: cosines of the half angles */
+    QS0, QS1, QS2,             /* ... sines */
+    QCC, QSS, QCS, QSC         /* ... their products */
+};
+#define QNORM_N 1u
+#define QEULER_N (QE2 + 1u - FVM_SPLIT)
+#define QFROM_N (QSC + 1u - FVM_SPLIT)
+
 /* o = u x v, o distinct from u and v: fvm code, 24 bytes, written out where it is needed */
 #define CROSS(u0, u1, u2, v0, v1, v2, o0, o1, o2)                             \
     u1, v2, FVM_MUL, u2, v1, FVM_MUL, FVM_SUB, FVM_ST(o0),                    \
@@ -239,32 +255,32 @@ static const uint8_t P_FEEDBACK[] PROGMEM = {
 static const uint8_t P_DOWN[] PROGMEM = { ROW_DOWN(HX, HY, HZ), FVM_END };
 /* |q|^2 into S0 */
 static const uint8_t P_NORM2[] PROGMEM = {
-    DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_ST(S0), FVM_END
+    DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_ST(QN), FVM_END
 };
 /* the scale of q from S0 = |q|^2: near 1 a Newton step of 1/sqrt from 1 (error
  * 3/8 (n2 - 1)^2), else 1/sqrt(n2) */
 static const uint8_t P_SC_NEAR[] PROGMEM = {
-    FVM_K_1, FVM_K_HALF, FVM_ADD, FVM_K_HALF, S0, FVM_MUL, FVM_SUB, FVM_ST(S0), FVM_END
+    FVM_K_1, FVM_K_HALF, FVM_ADD, FVM_K_HALF, QN, FVM_MUL, FVM_SUB, FVM_ST(QN), FVM_END
 };
-static const uint8_t P_SC_FAR[] PROGMEM = { FVM_K_1, S0, FVM_SQRT, FVM_DIV, FVM_ST(S0), FVM_END };
+static const uint8_t P_SC_FAR[] PROGMEM = { FVM_K_1, QN, FVM_SQRT, FVM_DIV, FVM_ST(QN), FVM_END };
 /* q *= S0 */
-static const uint8_t P_QSCALE[] PROGMEM = { SCALE3(Q1, Q2, Q3, S0), Q0, S0, FVM_MUL,
+static const uint8_t P_QSCALE[] PROGMEM = { SCALE3(Q1, Q2, Q3, QN), Q0, QN, FVM_MUL,
                                             FVM_ST(Q0), FVM_END };
 /* the ZYX quaternion from the cosines (AX AY AZ) and sines (MX MY MZ) of the half angles */
 static const uint8_t P_FROM_EULER[] PROGMEM = {
-    AY, AZ, FVM_MUL, FVM_ST(T0),   /* cc */
-    MY, MZ, FVM_MUL, FVM_ST(T1),   /* ss */
-    AY, MZ, FVM_MUL, FVM_ST(T2),   /* cs */
-    MY, AZ, FVM_MUL, FVM_ST(S0),   /* sc */
-    AX, T0, FVM_MUL, MX, T1, FVM_MUL, FVM_ADD, FVM_ST(Q0),
-    MX, T0, FVM_MUL, AX, T1, FVM_MUL, FVM_SUB, FVM_ST(Q1),
-    AX, S0, FVM_MUL, MX, T2, FVM_MUL, FVM_ADD, FVM_ST(Q2),
-    AX, T2, FVM_MUL, MX, S0, FVM_MUL, FVM_SUB, FVM_ST(Q3), FVM_END
+    QC1, QC2, FVM_MUL, FVM_ST(QCC),   /* cc */
+    QS1, QS2, FVM_MUL, FVM_ST(QSS),   /* ss */
+    QC1, QS2, FVM_MUL, FVM_ST(QCS),   /* cs */
+    QS1, QC2, FVM_MUL, FVM_ST(QSC),   /* sc */
+    QC0, QCC, FVM_MUL, QS0, QSS, FVM_MUL, FVM_ADD, FVM_ST(Q0),
+    QS0, QCC, FVM_MUL, QC0, QSS, FVM_MUL, FVM_SUB, FVM_ST(Q1),
+    QC0, QSC, FVM_MUL, QS0, QCS, FVM_MUL, FVM_ADD, FVM_ST(Q2),
+    QC0, QCS, FVM_MUL, QS0, QSC, FVM_MUL, FVM_SUB, FVM_ST(Q3), FVM_END
 };
 /* minus the estimated down into A (a specific force), the north row into H, east into T */
 static const uint8_t P_EULER[] PROGMEM = {
-    ROW_DOWN(AX, AY, AZ), AX, FVM_NEG, FVM_ST(AX), AY, FVM_NEG, FVM_ST(AY), AZ, FVM_NEG,
-    FVM_ST(AZ), ROW_NORTH(HX, HY, HZ), ROW_EAST(T0, T1, T2), FVM_END
+    ROW_DOWN(QD0, QD1, QD2), QD0, FVM_NEG, FVM_ST(QD0), QD1, FVM_NEG, FVM_ST(QD1), QD2, FVM_NEG,
+    FVM_ST(QD2), ROW_NORTH(QN0, QN1, QN2), ROW_EAST(QE0, QE1, QE2), FVM_END
 };
 
 static uint8_t run(const uint8_t *prog, fusion_t *f, float *b)
@@ -276,9 +292,9 @@ static uint8_t run(const uint8_t *prog, fusion_t *f, float *b)
  * and sines. */
 void quat_from_euler(float q[4], const float e_deg[3])
 {
-    float b[SCRATCH_N];
-    float *c = &b[AX - FVM_SPLIT];
-    float *s = &b[MX - FVM_SPLIT];
+    float b[QFROM_N];
+    float *c = &b[QC0 - FVM_SPLIT];
+    float *s = &b[QS0 - FVM_SPLIT];
     for (uint8_t i = 0u; i < 3u; i++) {
         const float h = e_deg[i] * (0.5f * RAD_PER_DEG);
         *c++ = (float)cosf(h);
@@ -414,10 +430,10 @@ void fusion_predict(fusion_t *f, const float half_angle_rad[3])
 
 bool quat_normalise(float q[4])
 {
-    float b[SCRATCH_N];
+    float b[QNORM_N];
     (void)fvm_run(P_NORM2, q, b);
     /* n2 >= 0 or NaN: its bits order it (fbits); -NaN and -0 fail both tests */
-    const uint32_t n2 = fbits(b[S0 - FVM_SPLIT]);
+    const uint32_t n2 = fbits(b[QN - FVM_SPLIT]);
     const uint8_t *sc;
     if (n2 > fbits(0.98f) && n2 < fbits(1.02f)) {
         sc = P_SC_NEAR;
@@ -612,10 +628,10 @@ void quat_euler(const float q[4], float e_deg[3])
     /* Roll and pitch are those of the estimated gravity, by the accelerometer's own formulas
      * (specific force = -down); yaw is atan2(R10, R00). Between corrections |q| drifts by less
      * than 1e-3, which scales the rows alike and leaves these ratios alone. */
-    float b[SCRATCH_N];
+    float b[QEULER_N];
     (void)fvm_run(P_EULER, (float *)(uintptr_t)q, b);   /* P_EULER only reads bank a */
-    float *d = &b[AX - FVM_SPLIT];
-    float yaw = (float)atan2f(b[T0 - FVM_SPLIT], b[HX - FVM_SPLIT]);
+    float *d = &b[QD0 - FVM_SPLIT];
+    float yaw = (float)atan2f(b[QE0 - FVM_SPLIT], b[QN0 - FVM_SPLIT]);
     if (!vec_is_valid(d, 1.0f) || !(yaw == yaw)) {
         memset(d, 0, 3u * sizeof(float));   /* cannot happen with clamped inputs: level, north */
         yaw = 0.0f;
