@@ -1,8 +1,8 @@
 /**
  * @file main.c
  * @brief Binds the portable core to the ATmega328P: set-up, then a loop that never blocks for
- * long: serial bytes to the command parser, IMU bursts in the background on data-ready (or by
- * polling when the INT line is not wired), data records when due.
+ * long: serial bytes to the command parser, the IMU's FIFO read in the background, the window
+ * work and the data records when due, and the OLED compass sent in chunks between them.
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -94,19 +94,18 @@ static void uart_sink(char c)
  * Background IMU reads from its FIFO, which keeps every sample's accel and gyro (12 bytes at
  * 1 kHz, 42 ms of them): however long the loop is busy (a record, a correction, a compass
  * page), no sample is lost and each one is predicted. Asynchronous steps, one transfer at a
- * time: the count (every second data-ready edge, or every 2 ms without the INT line), then
+ * time: the count (every 2 ms), then
  * the samples two at a time, and every 10 ms the magnetometer's copy in EXT_SENS_DATA.
  */
 enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
 
 #define READ_SAMPLES 2u          /* FIFO samples per transfer: 24 bytes of buffer */
-#define FIFO_POLL_EDGES 2u       /* data-ready edges between two FIFO counts */
+#define FIFO_COUNT_MS 2u         /* between two FIFO counts (two samples at 1 kHz); on the
+                                    timebase, not on data-ready edges, whose count saturates */
 #define MAG_PERIOD_MS 10u        /* the AK8963's 100 Hz */
 
 typedef struct {
-    bool polling;           /* the INT line gave no edge: count the FIFO on a timer instead */
     uint8_t phase;          /* RD_*: the transfer on the bus */
-    uint16_t edges;         /* extint_count() at the last FIFO count */
     uint16_t left;          /* FIFO bytes counted and not read yet */
     uint16_t lost;          /* FIFO resets (overflow or lost frame alignment), saturating */
     uint32_t started_ms;
@@ -194,7 +193,6 @@ static void reader_step(uint32_t now)
     if (twi_is_busy()) {
         return;
     }
-    const uint16_t edges = extint_count();
     if (reader.left >= MPU9250_FIFO_SAMPLE && !app_sample_room(&app, READ_SAMPLES)) {
         /* windows wait for app_tick(): the next samples wait in the FIFO */
     } else if (reader.left >= MPU9250_FIFO_SAMPLE) {
@@ -211,11 +209,9 @@ static void reader_step(uint32_t now)
         if (reader_begin(RD_MAG, 1u, MPU9250_MAG_DATA_LEN, now)) {
             reader.mag_ms = now;
         }
-    } else if (reader.polling ? (now - reader.count_ms >= FIFO_POLL_EDGES)
-                              : ((uint16_t)(edges - reader.edges) >= FIFO_POLL_EDGES)) {
+    } else if (now - reader.count_ms >= FIFO_COUNT_MS) {
         reader.reg[0] = MPU9250_REG_FIFO_COUNT;
         if (reader_begin(RD_COUNT, 1u, 2u, now)) {
-            reader.edges = edges;
             reader.count_ms = now;
         }
     }
@@ -305,6 +301,12 @@ static NOINLINE void setup(void)
         term_puts_P(PSTR("# no magnetometer: no heading"));
         term_eol();
     }
+}
+
+/* The boot screen and the INT check, after setup() has returned: its frame (the drivers'
+ * and the calibration record's set-up, inlined) would otherwise lie under the page buffer. */
+static NOINLINE void setup_screen(void)
+{
     display_show_boot(&display, &imu, app.cal);
 
     /* Data-ready: wait a little for the first INT edges; none means the line is not wired. */
@@ -313,8 +315,8 @@ static NOINLINE void setup(void)
         while (extint_count() == 0u && (timebase_ms() - t0) < BOARD_INT_SETTLE_MS) {
             wdt_kick();
         }
-        reader.polling = (extint_count() == 0u);
-        if (reader.polling) {
+        /* the FIFO is read on the timebase either way: the line is only reported */
+        if (extint_count() == 0u) {
             term_puts_P(PSTR("# no data-ready on D2: polling"));
             term_eol();
         }
@@ -362,6 +364,7 @@ static NOINLINE void loop_once(void)
 int main(void)
 {
     setup();
+    setup_screen();
     frame_ms = timebase_ms() + BOARD_BOOT_SCREEN_MS;
     for (;;) {
         loop_once();

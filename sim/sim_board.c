@@ -221,17 +221,42 @@ static void board_ssd_init_quiet(board_t *b)
  * chain of the deepest moment (tools read it with the ELF's return addresses). */
 static struct {
     uint16_t min_sp;
+    uint32_t pc;
+    uint64_t cycle;
     uint8_t live[0x800];
-} g_sp_trace = { 0xFFFFu, { 0 } };
+} g_sp_trace = { 0xFFFFu, 0u, 0u, { 0 } };
+
+/* A frame set-up writes SPH, then SPL (`out`, two instructions): SP is not a real value in
+ * between. (Push and pop change both bytes inside one instruction, which the cycle timer
+ * never splits.) */
+static bool g_sp_half;
+
+static void sp_write_cb(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+{
+    (void)param;
+    avr->data[addr] = v;
+    g_sp_half = (addr == 0x5Eu);
+}
+
+static void sp_trace_check(struct avr_t *avr)
+{
+    const uint16_t sp = (uint16_t)(avr->data[0x5D] | (avr->data[0x5E] << 8));
+    if (g_sp_half) {
+        return;
+    }
+
+    if (sp < g_sp_trace.min_sp && sp >= 0x100u && sp <= 0x8FFu) {
+        g_sp_trace.min_sp = sp;
+        g_sp_trace.pc = avr->pc;
+        g_sp_trace.cycle = avr->cycle;
+        memcpy(g_sp_trace.live, &avr->data[sp + 1u], 0x8FFu - sp);
+    }
+}
 
 static avr_cycle_count_t sp_trace_cb(struct avr_t *avr, avr_cycle_count_t when, void *param)
 {
     (void)param;
-    const uint16_t sp = (uint16_t)(avr->data[0x5D] | (avr->data[0x5E] << 8));
-    if (sp < g_sp_trace.min_sp && sp >= 0x100u && sp <= 0x8FFu) {
-        g_sp_trace.min_sp = sp;
-        memcpy(g_sp_trace.live, &avr->data[sp + 1u], 0x8FFu - sp);
-    }
+    sp_trace_check(avr);
     return when + 23u;
 }
 
@@ -241,6 +266,8 @@ static void sp_trace_save(void)
     FILE *f = (path != NULL && g_sp_trace.min_sp != 0xFFFFu) ? fopen(path, "wb") : NULL;
     if (f != NULL) {
         fwrite(&g_sp_trace.min_sp, 2, 1, f);
+        fwrite(&g_sp_trace.pc, 4, 1, f);
+        fwrite(&g_sp_trace.cycle, 8, 1, f);
         fwrite(g_sp_trace.live, 1, 0x8FFu - g_sp_trace.min_sp, f);
         fclose(f);
     }
@@ -273,6 +300,8 @@ static int board_build_avr(board_t *b, uint64_t start_cycle)
     avr->data[REG_MCUSR] = MCUSR_PORF;
     if (getenv("MARG_SIM_SP_TRACE") != NULL) {
         avr_cycle_timer_register(avr, 23u, sp_trace_cb, NULL);
+        avr_register_io_write(avr, 0x5Du, sp_write_cb, NULL);
+        avr_register_io_write(avr, 0x5Eu, sp_write_cb, NULL);
     }
     b->avr = avr;
     b->halted = false;

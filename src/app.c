@@ -668,7 +668,7 @@ static void field(const char *label_P, bool first)
 
 static const char LABELS_9[] PROGMEM = "ax\0ay\0az\0gx\0gy\0gz\0mx\0my\0mz\0";
 
-static void record_nine_floats(const app_t *app)
+static NOINLINE void record_nine_floats(const app_t *app)
 {
     for (uint8_t i = 0u; i < 9u; i++) {
         field(list_name_P(LABELS_9, i), i == 0u);
@@ -677,7 +677,7 @@ static void record_nine_floats(const app_t *app)
     term_eol();
 }
 
-static void record_raw(const app_t *app)
+static NOINLINE void record_raw(const app_t *app)
 {
     for (uint8_t i = 0u; i < 9u; i++) {
         field(list_name_P(LABELS_9, i), i == 0u);
@@ -699,7 +699,7 @@ static int32_t round_i32(float v)
 
 /* MotionCal's Raw: line: accel 8192 per g, gyro 16 per deg/s, mag 10 per uT, body frame,
  * uncalibrated (MotionCal fits the raw data itself). */
-static void record_motioncal(const app_t *app)
+static NOINLINE void record_motioncal(const app_t *app)
 {
     float acc[3];
     float gyr[3];
@@ -741,7 +741,7 @@ static int16_t tenths(float deg)
     return (int16_t)(deg * 10.0f + ((deg < 0.0f) ? -0.5f : 0.5f));
 }
 
-void app_compass_view(const app_t *app, compass_view_t *view)
+NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
 {
     const bool mag = app->dev->has_mag;
     uint8_t fl = (app->stream != STREAM_OFF) ? COMPASS_STREAM : 0u;
@@ -771,7 +771,7 @@ void app_compass_view(const app_t *app, compass_view_t *view)
 
 /* angles: the fused attitude and the compass heading; sensors: each sensor alone, as in the
  * paper's experiments (eqs. 6-7, 11-12, 13-14) */
-static void record_angles(const app_t *app, bool sensors)
+static NOINLINE void record_angles(const app_t *app, bool sensors)
 {
     float v[9];
     angles_accel_roll_pitch(app->rec, &v[0], &v[1]);
