@@ -687,12 +687,13 @@ static NOINLINE void record_raw(const app_t *app)
     term_eol();
 }
 
-static int32_t round_i32(float v)
+/* v k rounded to the nearest integer, clamped to +-2e9 (NaN gives 0): one copy for the
+ * MotionCal record and the compass view */
+static NOINLINE int32_t round_scaled(float v, float k)
 {
-    if (v > 2.0e9f) {
-        v = 2.0e9f;
-    } else if (v < -2.0e9f) {
-        v = -2.0e9f;
+    v *= k;
+    if (!(v <= 2.0e9f && v >= -2.0e9f)) {
+        v = (v > 0.0f) ? 2.0e9f : ((v < 0.0f) ? -2.0e9f : 0.0f);
     }
     return (int32_t)(v < 0.0f ? v - 0.5f : v + 0.5f);
 }
@@ -705,20 +706,14 @@ static NOINLINE void record_motioncal(const app_t *app)
     float gyr[3];
     imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, acc);
     imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, gyr);
+    static const float SCALE[3] PROGMEM = { 8192.0f / IMU_G_MPS2, 16.0f, 10.0f };
+    const float *src[3] = { acc, gyr, app->mag_uncal_ut };
     term_puts_P(PSTR("Raw:"));
     for (uint8_t i = 0u; i < 9u; i++) {
         if (i > 0u) {
             term_putc(',');
         }
-        float v;
-        if (i < 3u) {
-            v = acc[i] * (8192.0f / IMU_G_MPS2);
-        } else if (i < 6u) {
-            v = gyr[i - 3u] * 16.0f;
-        } else {
-            v = app->mag_uncal_ut[i - 6u] * 10.0f;
-        }
-        term_i32(round_i32(v));
+        term_i32(round_scaled(src[i / 3u][i % 3u], PGM_READ_FLOAT(&SCALE[i / 3u])));
     }
     term_eol();
 }
@@ -738,7 +733,7 @@ void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float 
 
 static int16_t tenths(float deg)
 {
-    return (int16_t)(deg * 10.0f + ((deg < 0.0f) ? -0.5f : 0.5f));
+    return (int16_t)round_scaled(deg, 10.0f);
 }
 
 NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
