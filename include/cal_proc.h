@@ -67,8 +67,7 @@ typedef struct {
             float mean[6][3];      /**< specific force on each face, m/s^2, body frame */
         } accel;
         struct {
-            mag_fit_t fit;
-            mag_fit_solver_t sv;
+            mag_fit_area_t area;   /**< area.fit while collecting; area.solve.sv over its sums */
             bool solving;
             uint8_t reported;      /**< last progress step printed, in tens */
         } mag;
@@ -107,7 +106,8 @@ void *calp_scratch(calp_t *p);
 
 /** Where calp_result() lies in the work area: after the first 124 bytes of calp_scratch (the
  *  caller's EEPROM buffer while it saves the result) and after the accelerometer's face means,
- *  inside the magnetometer fit's sums (all no longer needed when a procedure finishes). */
+ *  inside the magnetometer solver's work arrays, before its result, which mag_result() reads
+ *  while it fills calp_result() (all no longer needed when a procedure finishes). */
 #define CALP_RESULT_OFFSET 128u
 
 /**

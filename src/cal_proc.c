@@ -115,11 +115,14 @@ bool calp_is_running(const calp_t *p)
 }
 
 /* calp_result()'s place: past the face means and the caller's 124-byte buffer, inside the
- * fit's sums (C99 has no static assert: a negative array size fails the build) */
+ * magnetometer solver's work arrays (the fit's sums and the Cholesky factor, dead when the
+ * procedure finishes) and before the solver's result, which mag_result() reads while it writes
+ * calp_result() (C99 has no static assert: a negative array size fails the build) */
+#define CALP_MAG_RES_AT (offsetof(calp_t, u.mag.area.solve.sv.res) - offsetof(calp_t, u))
 typedef char calp_result_check[(CALP_RESULT_OFFSET >= sizeof(((calp_t *)0)->u.accel) &&
                                 CALP_RESULT_OFFSET >= sizeof(cal_store_buf_t) &&
                                 CALP_RESULT_OFFSET % 4u == 0u &&
-                                CALP_RESULT_OFFSET + sizeof(calib_t) <= sizeof(mag_fit_t)) ? 1 :
+                                CALP_RESULT_OFFSET + sizeof(calib_t) <= CALP_MAG_RES_AT) ? 1 :
                                -1];
 
 calib_t *calp_result(calp_t *p)
@@ -170,7 +173,7 @@ static void begin(calp_t *p, calp_sensor_t s, uint32_t now_ms)
         remaining_faces(0u);
         term_eol();
     } else {
-        mag_fit_init(&p->u.mag.fit);
+        mag_fit_init(&p->u.mag.area.fit);
         p->u.mag.solving = false;
         p->u.mag.reported = 0u;
         say_P(PSTR("Tumble the board slowly"));
@@ -521,9 +524,9 @@ NOINLINE void calp_feed_mag(calp_t *p, const int16_t counts[3])
         return;
     }
     PROFILE_MARK(PROFILE_MAG_ADD);
-    (void)mag_fit_add(&p->u.mag.fit, counts);
+    (void)mag_fit_add(&p->u.mag.area.fit, counts);
     PROFILE_MARK(PROFILE_MAG_ADD | PROFILE_END);
-    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
+    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.area.fit);
     const uint8_t tens = (uint8_t)(cov / 10u);
     if (tens > p->u.mag.reported) {
         p->u.mag.reported = tens;
@@ -556,7 +559,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
 {
     /* the solve ran in the body frame and uT (mag_poll's cfg.frame): on OK the figures are the
      * result */
-    const mag_fit_result_t *body = mag_fit_solve_figures(&p->u.mag.sv);
+    const mag_fit_result_t *body = mag_fit_solve_figures(&p->u.mag.area.solve.sv);
     const mag_fit_result_t *fig = body;
     if (st != MAG_FIT_OK) {
         term_puts_P(PSTR("# Fit refused: "));
@@ -594,25 +597,25 @@ static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t 
 {
     if (p->u.mag.solving) {
         PROFILE_MARK(PROFILE_MAG_SOLVE);
-        const mag_fit_status_t st = mag_fit_solve_step(&p->u.mag.sv);
+        const mag_fit_status_t st = mag_fit_solve_step(&p->u.mag.area.solve.sv);
         PROFILE_MARK(PROFILE_MAG_SOLVE | PROFILE_END);
         return (st == MAG_FIT_BUSY) ? CALP_RUNNING : mag_result(p, st, cal, out);
     }
-    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
+    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.area.fit);
     mag_fit_config_t cfg;
     mag_fit_config_default(&cfg);
-    if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.fit) >= cfg.min_samples) {
+    if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.area.fit) >= cfg.min_samples) {
         /* the solve gives the result in the body frame and uT directly, so the field gate
          * (15..100 uT) applies as it is: field_scale stays 1 */
         float t[3][3];
         mag_frame(p->asa, t);
         cfg.frame = (const float(*)[3])t;
         p->u.mag.solving = true;
-        mag_fit_solve_begin(&p->u.mag.sv, &p->u.mag.fit, &cfg);
+        mag_fit_solve_begin(&p->u.mag.area.solve.sv, &p->u.mag.area.fit, &cfg);
         return CALP_RUNNING;
     }
     if (now_ms - p->start_ms >= CALP_MAG_TIMEOUT_MS) {
-        if (mag_fit_count(&p->u.mag.fit) == 0u) {
+        if (mag_fit_count(&p->u.mag.area.fit) == 0u) {
             say_P(PSTR("No mag data"));
             return fail(p, PSTR("timeout"));
         }

@@ -13,7 +13,10 @@
  *     midpoint, which becomes the new ref: per axis, four Pascal passes S_e -= k S_(e-1) over the
  *     monomials in descending degree order;
  *  2. normalise: moments = sum / (n s^deg) with s = the largest half-range, so the data lie in
- *     [-1, 1] about an origin well inside the ellipsoid and the normal matrix is well scaled;
+ *     [-1, 1] about an origin well inside the ellipsoid and the normal matrix is well scaled:
+ *     each of the 34 sums is converted once, into the solver's work arrays, at a place chosen
+ *     (table POS) so that the solver may overlay the sums (mag_fit_area_t): no float lands on a
+ *     sum not yet read, nor in the Cholesky factor before the moment there is used;
  *  3. least squares of q(x) = x^T A x + 2 b^T x = 1 over the 9 monomials x^2 ... z: Cholesky of
  *     the 10 x 10 moment matrix of (x^2 ... z, 1), with a relative pivot test on the first 9
  *     columns. Its last row is the forward substitution L^-1 v and its last pivot the minimum
@@ -69,10 +72,23 @@ typedef char mag_fit_size_check[(sizeof(mag_fit_t) <= 340u) ? 1 : -1];
 /* The solve's e part must end before l[45]: the solution l[45..53] and residual l[54] stay. */
 typedef char mag_fit_e_check[(offsetof(mag_fit_solver_t, u.e.a[2][2]) <
                               offsetof(mag_fit_solver_t, u.l[45])) ? 1 : -1];
+/* The work arrays as the tables place the moments (float W_L + t is l[t], W_S s, mom first),
+ * ending where the sums end in mag_fit_area_t, the solver there starting at the sums: the
+ * floats written from the begin on (res, cfg, ...) lie past the sums, the others in them. */
+#define W_S 12u
+#define W_L 13u
+typedef char mag_fit_work_check[(offsetof(mag_fit_solver_t, s) == W_S * sizeof(float) &&
+                                 offsetof(mag_fit_solver_t, u.l) == W_L * sizeof(float) &&
+                                 offsetof(mag_fit_solver_t, res) ==
+                                     MAG_FIT_WORK * sizeof(float) &&
+                                 sizeof(((mag_fit_t *)0)->s) == MAG_FIT_WORK * sizeof(float) &&
+                                 offsetof(mag_fit_area_t, solve.sv) ==
+                                     offsetof(mag_fit_t, s)) ? 1 : -1];
 
 /* Solve phases, in order. */
 enum {
-    PH_SHIFT = 0, /* u.sh: axis, pass, monomial */
+    PH_SHIFT = 0, /* h.sh: axis, pass, monomial */
+    PH_LOAD,      /* idx: LOAD_OPS sums per step */
     PH_CHOL,      /* idx: column 0..9 of the moment matrix */
     PH_BACK,      /* idx: 0..8, row 8 - idx */
     PH_CENTRE,
@@ -101,29 +117,40 @@ enum {
 #define LMIN_ITER 16u
 /* Shift multiply-subtracts per solve step (about 1,100 AVR cycles each with the bookkeeping). */
 #define SHIFT_OPS 10u
+/* Sums converted to moments per solve step. */
+#define LOAD_OPS 12u
 /* The packed 10 x 10 Cholesky factor: row i starts at TRI(i); row 9 is w = L^-1 v, then p. */
 #define TRI(i) ((uint8_t)(((i) * ((i) + 1u)) >> 1))
 #define L_P 45u
 #define L_E2 54u
 
 /* The 10 x 10 moment matrix of the regressors (x^2 y^2 z^2 xy xz yz x y z 1), packed lower
- * triangle: the slot of each product's sum | (degree - 1) << 6, 0xFF for the constant. The
- * unknowns of the plain monomials are a b c 2d 2e 2f 2g 2h 2i: scaling the columns changes
- * neither the solution nor the pivot ratios. */
+ * triangle: where each product's moment lies in the work arrays (POS of its sum), 0xFF for the
+ * constant. The unknowns of the plain monomials are a b c 2d 2e 2f 2g 2h 2i: scaling the
+ * columns changes neither the solution nor the pivot ratios. */
 #define MOM_ONE 0xFFu
 static const uint8_t MOMENT[55] PROGMEM = {
-    0xD3u, 0xD6u, 0xDDu, 0xD8u, 0xDFu, 0xE1u, 0xD4u, 0xD9u, 0xDBu, 0xD6u, 0xD5u, 0xDAu, 0xDCu,
-    0xD7u, 0xD8u, 0xD7u, 0xDEu, 0xE0u, 0xDAu, 0xDBu, 0xDFu, 0x89u, 0x8Cu, 0x8Eu, 0x8Au, 0x8Bu,
-    0x8Du, 0x43u, 0x8Au, 0x8Fu, 0x91u, 0x8Cu, 0x8Du, 0x90u, 0x44u, 0x46u, 0x8Bu, 0x90u, 0x92u,
-    0x8Du, 0x8Eu, 0x91u, 0x45u, 0x47u, 0x48u, 0x43u, 0x46u, 0x48u, 0x44u, 0x45u, 0x47u, 0x00u,
-    0x01u, 0x02u, 0xFFu
+    38u, 44u, 59u, 53u, 63u, 66u, 41u, 50u, 54u, 44u, 42u, 52u, 56u,
+    47u, 53u, 47u, 60u, 64u, 52u, 54u, 63u, 18u, 32u, 39u, 27u, 33u,
+    40u, 3u, 27u, 30u, 48u, 32u, 40u, 46u, 4u, 6u, 33u, 46u, 37u,
+    40u, 39u, 48u, 5u, 7u, 8u, 3u, 6u, 8u, 4u, 5u, 7u, 0u,
+    1u, 2u, MOM_ONE
 };
 
-/* Entries of the moment matrix for the covariance: x_i (TRI(9) + 6 + i), then x_i x_j,
- * i, j = 0..2 (TRI(6 + max) + 6 + min), in the order of mu and h in the solver. */
-static const uint8_t COV_IDX[12] PROGMEM = {
-    51u, 52u, 53u, 27u, 34u, 42u, 34u, 35u, 43u, 42u, 43u, 44u
+/* Where the moment of each sum (slot order) lies in the work arrays, a float index from mom[0]
+ * (W_L + t: l[t]). x y z and the squares at mom[0..8], there until the covariance; the degree-3
+ * and -4 moments in the Cholesky factor, each at an entry computed after the moment's last use
+ * (column by column, row by row within one). Converted from slot 33 down to 9, then 0 up to 8:
+ * the float of slot k lands at index >= 2 k for k >= 9 (sums 33 .. k are read then), at k for
+ * k <= 8 (sums 0 .. k), so no unread sum is overwritten where the solver overlays the sums
+ * (float index 2 k and 2 k + 1 hold sum k then). test_mag_fit's area test compares the bits of
+ * such solves with those of a solver apart. */
+static const uint8_t POS[MAG_FIT_NSUM] PROGMEM = {
+    0u, 1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 18u, 27u, 33u,
+    32u, 40u, 39u, 30u, 46u, 48u, 37u, 38u, 41u, 42u, 44u, 47u,
+    53u, 50u, 52u, 54u, 56u, 59u, 60u, 63u, 64u, 66u
 };
+#define POS_HIGH 25u /* conversions of slots 33 .. 9 first */
 
 /* Each sum in slot order as a product f[hi] f[lo] of f = (x, y, z, xx, xy, xz, yy, yz, zz, 1),
  * packed hi << 4 | lo. */
@@ -410,21 +437,20 @@ bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3])
 
 /* ------------------------------------------------------------------------------------ solve */
 
-/* Entry t of the packed moment matrix: sum / (n s^deg). */
-static float moment(const mag_fit_solver_t *sv, uint8_t t)
+/* The work arrays as one array of floats, indexed as POS and MOMENT do (mom is first). */
+static float *work(mag_fit_solver_t *sv)
 {
-    const uint8_t e = PGM_READ_U8(&MOMENT[t]);
-    if (e == MOM_ONE) {
-        return 1.0f;
-    }
-    return (float)sv->fit->s[e & 63u] * sv->inv[(e >> 6) + 1u];
+    return (float *)(void *)sv;
 }
 
 static NOINLINE mag_fit_status_t finish(mag_fit_solver_t *sv, mag_fit_status_t st)
 {
     sv->status = st;
     sv->phase = PH_DONE;
-    sv->fit->solving = 0u;
+    mag_fit_t *fit = sv->fit;
+    if (fit->solving == 1u) {
+        fit->solving = 0u; /* spent sums (2) stay refused */
+    }
     return st;
 }
 
@@ -434,7 +460,7 @@ static NOINLINE mag_fit_status_t finish(mag_fit_solver_t *sv, mag_fit_status_t s
  * expressions in the order and association the C did (only + - * / and sqrt, each rounded once),
  * so both builds still give the same bits. Registers: bank a is the solver from s (s, then the
  * e part of the union), bank b from l[45] (the solution p, the residual e2, then res's floats);
- * the begin, the gates and the Cholesky pass other bases.
+ * the normalisation, the gates, the covariance and the Cholesky pass other bases.
  */
 #define RA(m) ((uint8_t)((offsetof(mag_fit_solver_t, m) - offsetof(mag_fit_solver_t, s)) / 4u))
 #define RB(m) ((uint8_t)(FVM_SPLIT + (offsetof(mag_fit_solver_t, m) - \
@@ -453,7 +479,7 @@ enum {
 typedef char mag_fit_reg_check[
     ((offsetof(mag_fit_solver_t, u) - offsetof(mag_fit_solver_t, s)) % 4u == 0u &&
      offsetof(mag_fit_solver_t, res) == offsetof(mag_fit_solver_t, u.l[L_E2 + 1u]) &&
-     offsetof(mag_fit_solver_t, inv[5]) == offsetof(mag_fit_solver_t, s) &&
+     offsetof(mag_fit_solver_t, h.nm.inv[5]) == offsetof(mag_fit_solver_t, h.nm.s) &&
      R_A < FVM_SPLIT && M3(R_Z, 2u, 2u) < FVM_SPLIT && R_P == FVM_SPLIT && R_RES < 64u) ? 1 : -1];
 
 /* the small integers the constants are made of, exactly: 10 = 2 (2 2 + 1) */
@@ -465,7 +491,7 @@ static NOINLINE uint8_t run(mag_fit_solver_t *sv, const uint8_t *prog)
     return fvm_run(prog, &sv->s, &sv->u.l[L_P]);
 }
 
-/* The begin's normalisation (bank a from inv, range and n there as C converted them):
+/* The normalisation (bank a from h.nm.inv, range and n there as C converted them):
  * s = range / 2, inv[d] = 1 / (n s^d) by repeated division, as the C loop did. */
 enum { I_INV = 0, I_S = 5 };
 #define INV_NEXT(d) I_S, FVM_DIV, FVM_DUP, FVM_ST(I_INV + (d))
@@ -517,14 +543,21 @@ static const uint8_t P_SCALE[] PROGMEM = {
     K_25, FVM_K_2, FVM_MUL, R_E2, FVM_ABS, FVM_SQRT, FVM_MUL, R_GAMMA, FVM_DIV, FVM_ST(R_RES),
     FVM_END
 };
-/* C = moments of x_i x_j (in h) - mu_i mu_j; the symmetric entries once. lam = 0. */
-#define COV_DIAG(i) M3(R_H, i, i), R_MU + (i), FVM_DUP, FVM_MUL, FVM_SUB, FVM_ST(M3(R_H, i, i))
+/* C = moments of x_i x_j - mu_i mu_j into h; the symmetric entries once. lam = 0. Bank a is
+ * the work arrays from mom (mu = mom[0..2], the moments of xx xy xz yy yz zz mom[3..8]). */
+#define RW(m) ((uint8_t)(offsetof(mag_fit_solver_t, m) / 4u))
+#define W_MU(i) ((uint8_t)(i))
+#define W_M2(i, j) ((uint8_t)(3u + 3u * (i) - ((i) * ((i) - 1u)) / 2u + (j) - (i))) /* i <= j */
+#define W_H(i, j) ((uint8_t)(RW(u.e.h[0][0]) + 3u * (i) + (j)))
+typedef char mag_fit_cov_check[(W_M2(2u, 2u) == 8u && W_M2(1u, 1u) == 6u &&
+                                W_H(2u, 2u) < FVM_SPLIT && RW(u.e.lam) < FVM_SPLIT) ? 1 : -1];
+#define COV_DIAG(i) W_M2(i, i), W_MU(i), FVM_DUP, FVM_MUL, FVM_SUB, FVM_ST(W_H(i, i))
 #define COV_OFF(i, j)                                                                      \
-    M3(R_H, i, j), R_MU + (i), R_MU + (j), FVM_MUL, FVM_SUB, FVM_DUP, FVM_ST(M3(R_H, i, j)), \
-    FVM_ST(M3(R_H, j, i))
+    W_M2(i, j), W_MU(i), W_MU(j), FVM_MUL, FVM_SUB, FVM_DUP, FVM_ST(W_H(i, j)),             \
+    FVM_ST(W_H(j, i))
 static const uint8_t P_COV[] PROGMEM = {
     COV_DIAG(0u), COV_OFF(0u, 1u), COV_OFF(0u, 2u), COV_DIAG(1u), COV_OFF(1u, 2u), COV_DIAG(2u),
-    FVM_K_0, FVM_ST(R_LAM), FVM_END
+    FVM_K_0, FVM_ST(RW(u.e.lam)), FVM_END
 };
 /* Newton: lam += f / tr adj (f = t from C), then z = M - lam I for the next adjugate (z's
  * other entries are M's already) */
@@ -554,7 +587,9 @@ static const uint8_t P_GATES[] PROGMEM = {
 
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg)
 {
-    memset(sv, 0, sizeof *sv); /* phase PH_SHIFT, axis 0 (status is read only when done) */
+    /* phase PH_SHIFT, axis 0 (status is read only when done); the work arrays may overlay the
+     * sums: they are written later */
+    memset(&sv->res, 0, sizeof *sv - offsetof(mag_fit_solver_t, res));
     sv->fit = fit;
     sv->cfg = *cfg;
     fit->solving = 1u;
@@ -567,7 +602,7 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
         /* k = floor((min + max) / 2) - ref. Every sample is within 2047 of ref, so max - min <=
          * 4094 and max - mid, mid - min <= 2047: the shifted sums keep the same bound. */
         const uint16_t r = (uint16_t)(fit->max[i] - fit->min[i]);
-        sv->u.sh.k[i] = (int16_t)((fit->min[i] - fit->ref[i]) + (int16_t)(r >> 1));
+        sv->h.sh.k[i] = (int16_t)((fit->min[i] - fit->ref[i]) + (int16_t)(r >> 1));
         range = (r > range) ? r : range;
     }
     mag_fit_status_t st = MAG_FIT_BUSY;
@@ -582,11 +617,9 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
         (void)finish(sv, st);
         return;
     }
-    sv->inv[0] = (float)n;
-    sv->s = (float)range;
-    (void)fvm_run(P_INV, sv->inv, sv->inv);
-    sv->u.sh.m = MAG_FIT_NSUM - 1u;
-    sv->u.sh.j = 1u;
+    sv->h.sh.range = range;
+    sv->h.sh.m = MAG_FIT_NSUM - 1u;
+    sv->h.sh.j = 1u;
     /* the frame waits in res.w (unused until the frame change) */
     if (cfg->frame != NULL) {
         memcpy(sv->res.w, cfg->frame, sizeof sv->res.w);
@@ -605,31 +638,61 @@ static bool shift_step(mag_fit_solver_t *sv)
     mag_fit_t *fit = sv->fit;
     const uint64_t n = fit->n;
     for (uint8_t ops = 0u; ops < SHIFT_OPS;) {
-        const uint8_t ax = sv->u.sh.ax;
+        const uint8_t ax = sv->h.sh.ax;
         if (ax == 3u) {
             return true;
         }
-        const int16_t k = sv->u.sh.k[ax];
-        const uint8_t m = sv->u.sh.m;
+        const int16_t k = sv->h.sh.k[ax];
+        const uint8_t m = sv->h.sh.m;
         const uint8_t lo = PGM_READ_U8(&LOWER[ax][m]);
-        if (k != 0 && lo != LOW_NONE && (lo >> 6) >= sv->u.sh.j - 1u) {
+        if (k != 0 && lo != LOW_NONE && (lo >> 6) >= sv->h.sh.j - 1u) {
             const uint8_t sl = (uint8_t)(lo & 63u);
             const void *src = (sl == LOW_COUNT) ? (const void *)&n : (const void *)&fit->s[sl];
             mul_sub((uint8_t *)&fit->s[m], (const uint8_t *)src, k);
             ops++;
         }
         if (m != 0u && k != 0) {
-            sv->u.sh.m = (uint8_t)(m - 1u);
+            sv->h.sh.m = (uint8_t)(m - 1u);
         } else {
-            sv->u.sh.m = MAG_FIT_NSUM - 1u;
-            if (++sv->u.sh.j == 5u || k == 0) {
-                sv->u.sh.j = 1u;
+            sv->h.sh.m = MAG_FIT_NSUM - 1u;
+            if (++sv->h.sh.j == 5u || k == 0) {
+                sv->h.sh.j = 1u;
                 fit->ref[ax] = (int16_t)(fit->ref[ax] + k);
-                sv->u.sh.ax = (uint8_t)(ax + 1u);
+                sv->h.sh.ax = (uint8_t)(ax + 1u);
             }
         }
     }
     return false;
+}
+
+/* Conversion step: the moments sum / (n s^deg) of LOAD_OPS sums into the work arrays (POS),
+ * slots 33 .. 9, then 0 .. 8: a float never lands on an unread sum where the solver overlays
+ * them, and those are spent then (samples stay refused). First the normalisation, over the
+ * shift's state. Out of line: the solve step's frame stays as it was. */
+static KEEP_PTR void load_step(mag_fit_solver_t *sv, uint8_t idx)
+{
+    mag_fit_t *fit = sv->fit;
+    if (idx == 0u) {
+        if ((uintptr_t)sv - (uintptr_t)fit < sizeof *fit) {
+            fit->solving = 2u;
+        }
+        const uint16_t range = sv->h.sh.range;
+        sv->h.nm.inv[0] = (float)fit->n;
+        sv->h.nm.s = (float)range;
+        (void)fvm_run(P_INV, sv->h.nm.inv, sv->h.nm.inv);
+    }
+    float *w0 = work(sv);
+    const float *inv = sv->h.nm.inv;
+    uint8_t i = (uint8_t)(idx * LOAD_OPS);
+    for (uint8_t c = LOAD_OPS; c != 0u && i < MAG_FIT_NSUM; c--, i++) {
+        const uint8_t k = (i < POS_HIGH) ? (uint8_t)(MAG_FIT_NSUM - 1u - i) :
+                                           (uint8_t)(i - POS_HIGH);
+        const float *ik = inv + 1u + (k >= 3u) + (k >= 9u) + (k >= 19u); /* 1 / (n s^deg) */
+        *(w0 + PGM_READ_U8(&POS[k])) = (float)*(fit->s + k) * *ik;
+    }
+    if (i == MAG_FIT_NSUM) {
+        sv->s = sv->h.nm.s; /* over sum 6, read now */
+    }
 }
 
 KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
@@ -656,20 +719,26 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
     case PH_SHIFT:
         adv = shift_step(sv);
         break;
+    case PH_LOAD:
+        load_step(sv, idx);
+        count = (uint8_t)((MAG_FIT_NSUM + LOAD_OPS - 1u) / LOAD_OPS);
+        break;
     case PH_CHOL: {
         /* Left-looking column j; the diagonal slot keeps 1 / L_jj for the substitutions. The
          * pivot over the original diagonal is the share of M_jj that the earlier columns do not
          * explain: tiny (or NaN) means collinear regressors (degenerate data). Column 9 is the
-         * forward substitution, and its pivot the residual. The moments of column j are read
-         * from the sums here: nothing else needs them. */
+         * forward substitution, and its pivot the residual. Each moment is read before its place
+         * (POS) is written: entries of the factor computed later, or mom. */
         const uint8_t j = idx;
+        const float *w0 = work(sv);
         uint8_t t = TRI(j);
         const float *lj = &l[t];
         float *li = &l[t + j];
         float sc[CH_N];
         sc[CH_INV] = 1.0f;
         for (uint8_t i = j; i < 10u; i++) {
-            const float mij = moment(sv, (uint8_t)(t + j));
+            const uint8_t e = PGM_READ_U8(&MOMENT[t + j]);
+            const float mij = (e == MOM_ONE) ? 1.0f : *(w0 + e);
             sc[CH_M] = mij;
             sc[CH_X] = mij - mag_fit_dot(li - j, lj, j, 1u, 1u);
             if (i == j && j < 9u && fvm_run(P_PIVOT, sc, sc) == 0u) {
@@ -770,13 +839,9 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         count = 2u * SQRT_ITER + 1u;
         break;
     case PH_COV: {
-        /* Covariance C of the normalised coordinates into h: the moments of x_i (into mu) and
-         * of x_i x_j (into h, which follows mu), then the products subtracted. */
-        float *m = sv->u.e.mu;
-        for (uint8_t i = 0u; i < sizeof COV_IDX; i++) {
-            *m++ = moment(sv, PGM_READ_U8(&COV_IDX[i]));
-        }
-        (void)run(sv, P_COV);
+        /* Covariance C of the normalised coordinates into h, from the moments of x_i and of
+         * x_i x_j kept in mom. */
+        (void)fvm_run(P_COV, work(sv), &sv->u.l[L_P]);
         break;
     }
     case PH_COV_MUL:
