@@ -90,18 +90,24 @@ void fusion_reset(fusion_t *f)
     f->flags = 0u;
 }
 
+/* The thresholds the programs compare with, worked out by the compiler (constant expressions:
+ * no code); sin(FUSION_ACC_REJECT_DEG) is the one value C cannot fold, written out here and
+ * checked by test_fusion.c against sin(). */
+#define FUSION_SIN_ACC_REJECT 0.139173101f   /* sin(8 deg) */
+#define ACC_LO (FUSION_GRAVITY_MPS2 - FUSION_ACC_REJECT_MPS2)
+#define ACC_HI (FUSION_GRAVITY_MPS2 + FUSION_ACC_REJECT_MPS2)
+#define STILL_W (FUSION_STILL_DPS * RAD_PER_DEG)
+static const float LIMITS[5] PROGMEM = {
+    ACC_LO * ACC_LO, ACC_HI * ACC_HI,
+    0.25f * FUSION_SIN_ACC_REJECT * FUSION_SIN_ACC_REJECT,   /* vs |unit x half|^2 */
+    STILL_W * STILL_W, FUSION_MAG_REJECT_UT
+};
+typedef char fusion_limits_check[(offsetof(fusion_t, mag_reject_ut) - offsetof(fusion_t, g_lo2) ==
+                                  4u * sizeof(float)) ? 1 : -1];
+
 void fusion_init(fusion_t *f)
 {
-    const float g = FUSION_GRAVITY_MPS2;
-    const float t = FUSION_ACC_REJECT_MPS2;
-    float lo = (g > t) ? (g - t) : 0.0f;
-    const float s = (float)sinf(FUSION_ACC_REJECT_DEG * RAD_PER_DEG);
-    const float w = FUSION_STILL_DPS * RAD_PER_DEG;
-    f->still2 = w * w;
-    f->mag_reject_ut = FUSION_MAG_REJECT_UT;
-    f->g_lo2 = lo * lo;
-    f->g_hi2 = (g + t) * (g + t);
-    f->tilt_sin2 = 0.25f * s * s;   /* compared with |unit x half| ^ 2 */
+    memcpy_P(&f->g_lo2, LIMITS, sizeof LIMITS);
     fusion_reset(f);
 }
 

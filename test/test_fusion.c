@@ -139,6 +139,23 @@ static double run_still(fusion_t *f, quat_t q, double t_s, const double gyro_bia
     return q_err_deg(est_q(f), q);
 }
 
+/* The thresholds fusion_init() copies from flash equal the settings they are made of (one,
+ * sin(FUSION_ACC_REJECT_DEG), is written out in fusion.c). */
+static void test_init_thresholds_follow_the_settings(void)
+{
+    fusion_t f;
+    fusion_init(&f);
+    const double lo = (double)FUSION_GRAVITY_MPS2 - (double)FUSION_ACC_REJECT_MPS2;
+    const double hi = (double)FUSION_GRAVITY_MPS2 + (double)FUSION_ACC_REJECT_MPS2;
+    const double s = sin((double)FUSION_ACC_REJECT_DEG * M_PI / 180.0);
+    const double w = (double)FUSION_STILL_DPS * M_PI / 180.0;
+    CHECK_NEAR(f.g_lo2, lo * lo, 1e-5);
+    CHECK_NEAR(f.g_hi2, hi * hi, 1e-5);
+    CHECK_NEAR(f.tilt_sin2, 0.25 * s * s, 1e-9);
+    CHECK_NEAR(f.still2, w * w, 1e-9);
+    CHECK_NEAR(f.mag_reject_ut, (double)FUSION_MAG_REJECT_UT, 0.0);
+}
+
 static void test_static_orientations(void)
 {
     static const double att[][3] = {
@@ -494,6 +511,7 @@ static void test_broad_two_rates(void)
 
 int main(void)
 {
+    RUN(test_init_thresholds_follow_the_settings);
     RUN(test_static_orientations);
     RUN(test_constant_rotation);
     RUN(test_pitch_through_pole);
