@@ -43,10 +43,8 @@ static void error_line(const char *code_P, const char *text_P)
 {
     term_puts_P(PSTR("! "));
     term_puts_P(code_P);
-    if (text_P != 0) {
-        term_putc(' ');
-        term_puts_P(text_P);
-    }
+    term_putc(' ');
+    term_puts_P(text_P);
     term_eol();
 }
 
@@ -146,9 +144,23 @@ void app_report_boot(const app_t *app, const char *reset_P)
     term_eol();
 }
 
+/* The index of @p word in a flash list of words (each NUL-terminated, the list ended by an
+ * empty one); the number of words when it is none of them. */
+static NOINLINE uint8_t word_index(const char *list_P, const char *word)
+{
+    uint8_t i = 0u;
+    while (PGM_READ_U8(list_P) != 0u && !cmd_word_is(word, list_P)) {
+        while (PGM_READ_U8(list_P++) != 0u) {
+        }
+        i++;
+    }
+    return i;
+}
+
+/* '\1' stands for the stream usage (the same words as the bad-argument message) */
 static const char HELP[] PROGMEM =
     "# help info rate decl\n"
-    "# stream angles|sensors|cal|raw|motioncal|off\n"
+    "# \1\n"
     "# cal gyro|accel|mag|all|abort|show|clear\n";
 
 static void cmd_help(void)
@@ -157,6 +169,8 @@ static void cmd_help(void)
         const char c = (char)PGM_READ_U8(p);
         if (c == '\n') {
             term_eol();
+        } else if (c == '\1') {
+            term_puts_P(STREAM_USAGE);
         } else {
             term_putc(c);
         }
@@ -175,39 +189,48 @@ static void cmd_info(const app_t *app)
     term_eol();
 }
 
-static void cmd_stream(app_t *app, uint8_t argc, char **argv)
+/* `! no-imu` / `! no-mag` (and true) when a sensor the command needs is not fitted. */
+static NOINLINE bool missing(const app_t *app, bool mag)
 {
-    if (argc != 2u) {
-        bad_argument(STREAM_USAGE);
-        return;
+    if (app->dev->imu == IMU_NONE) {
+        error_line(PSTR("no-imu"), PSTR("no IMU"));
+        return true;
     }
-    for (uint8_t i = 0u; i < STREAM_COUNT; i++) {
-        if (cmd_word_is(argv[1], list_name_P(STREAM_NAMES, i))) {
-            if (i != (uint8_t)STREAM_OFF && app->dev->imu == IMU_NONE) {
-                error_line(PSTR("no-imu"), PSTR("no IMU"));
-                return;
-            }
-            app->stream = (stream_t)i;
-            term_puts_P(PSTR("= stream "));
-            term_puts_P(list_name_P(STREAM_NAMES, i));
-            term_eol();
-            return;
-        }
+    if (mag && !app->dev->has_mag) {
+        error_line(PSTR("no-mag"), PSTR("no magnetometer"));
+        return true;
     }
-    bad_argument(STREAM_USAGE);
+    return false;
 }
 
-static void cmd_rate(app_t *app, uint8_t argc, char **argv)
+/* The handlers of one-argument commands return false for a bad argument (app_run_line then
+ * prints the command's usage). */
+static bool cmd_stream(app_t *app, char **argv)
+{
+    const uint8_t i = word_index(STREAM_NAMES, argv[1]);
+    if (i >= STREAM_COUNT) {
+        return false;
+    }
+    if (i == (uint8_t)STREAM_OFF || !missing(app, false)) {
+        app->stream = (stream_t)i;
+        term_puts_P(PSTR("= stream "));
+        term_puts_P(list_name_P(STREAM_NAMES, i));
+        term_eol();
+    }
+    return true;
+}
+
+static bool cmd_rate(app_t *app, char **argv)
 {
     int32_t hz = 0;
-    if (argc != 2u || !cmd_parse_i32(argv[1], APP_RATE_MIN_HZ, APP_RATE_MAX_HZ, &hz)) {
-        bad_argument(PSTR("rate 1..100"));
-        return;
+    if (!cmd_parse_i32(argv[1], APP_RATE_MIN_HZ, APP_RATE_MAX_HZ, &hz)) {
+        return false;
     }
     app->rate_hz = (uint8_t)hz;
     term_puts_P(PSTR("= rate "));
     term_u32((uint32_t)hz);
     term_eol();
+    return true;
 }
 
 /* Commands that store something wait for a running calibration: `! busy`. */
@@ -218,6 +241,19 @@ static bool busy(app_t *app)
         return true;
     }
     return false;
+}
+
+/* A copy of the calibration in force to change and save(), in the procedures' work area (idle
+ * when nothing runs; save() uses only its first 124 bytes): no 117 bytes of stack. NULL (and
+ * `! busy`) while a procedure runs. */
+static NOINLINE calib_t *draft(app_t *app)
+{
+    if (busy(app)) {
+        return 0;
+    }
+    calib_t *next = calp_result(&app->calp);
+    *next = app->calib;
+    return next;
 }
 
 /* Store a new calibration record and put it in force; false (and a message) if refused. */
@@ -242,6 +278,17 @@ static NOINLINE bool save(app_t *app, const calib_t *next)
     return true;
 }
 
+/* save() of a new magnetometer calibration */
+static NOINLINE bool save_mag(app_t *app, calib_t *next)
+{
+    next->flags |= CALIB_HAS_MAG;
+    if (!save(app, next)) {
+        return false;
+    }
+    app->cal = CAL_LOADED;
+    return true;
+}
+
 static void floats(const float *v, uint8_t n, uint8_t decimals)
 {
     for (uint8_t i = 0u; i < n; i++) {
@@ -252,79 +299,100 @@ static void floats(const float *v, uint8_t n, uint8_t decimals)
     }
 }
 
-static void source(const calib_t *c, uint8_t flag)
+/* The lines of `cal show` after its status: per step a label, calib_t's floats from `first`
+ * (its floats are one array: cal_store.c checks the layout), and how the step ends (a source
+ * and the end of the line, the end of the line, or nothing). The last is also decl's answer. */
+#define SHOW_EOL 0x80u
+typedef struct {
+    const char *label_P;
+    uint8_t first;
+    uint8_t n;
+    uint8_t decimals;
+    uint8_t end;
+} show_step_t;
+
+static const char SHOW_GYRO[] PROGMEM = "= cal gyro bias=";
+static const char SHOW_ACCEL[] PROGMEM = "= cal accel offset=";
+static const char SHOW_MATRIX[] PROGMEM = " matrix=";
+static const char SHOW_MAG[] PROGMEM = "= cal mag offset=";
+static const char SHOW_FIELD[] PROGMEM = " field=";
+static const char SHOW_DECL[] PROGMEM = "= decl ";
+#define CF(m) ((uint8_t)(offsetof(calib_t, m) / sizeof(float)))
+static const show_step_t SHOW[] PROGMEM = {
+    { SHOW_GYRO, CF(gyro_bias_dps), 3u, 3u, CALIB_HAS_GYRO },
+    { SHOW_ACCEL, CF(accel_offset_mps2), 3u, 4u, 0u },
+    { SHOW_MATRIX, CF(accel_m), 9u, 4u, CALIB_HAS_ACCEL },
+    { SHOW_MAG, CF(mag_offset_ut), 3u, 3u, 0u },
+    { SHOW_MATRIX, CF(mag_m), 9u, 4u, 0u },
+    { SHOW_FIELD, CF(mag_field_ut), 1u, 2u, CALIB_HAS_MAG },
+    { SHOW_DECL, CF(decl_deg), 1u, 2u, SHOW_EOL },
+};
+#define SHOW_STEPS 7u
+#define SHOW_DECL_STEP 6u
+
+static NOINLINE void show(const calib_t *c, uint8_t step)
 {
-    term_puts_P(PSTR(" source="));
-    term_puts_P((c->flags & flag) ? PSTR("measured") : PSTR("default"));
-    term_eol();
+    for (; step < SHOW_STEPS; step++) {
+        show_step_t s;
+        memcpy_P(&s, &SHOW[step], sizeof s);
+        term_puts_P(s.label_P);
+        floats((const float *)(const void *)c + s.first, s.n, s.decimals);
+        if (s.end != 0u) {
+            if (s.end != SHOW_EOL) {
+                term_puts_P(PSTR(" source="));
+                term_puts_P((c->flags & s.end) ? PSTR("measured") : PSTR("default"));
+            }
+            term_eol();
+        }
+    }
 }
 
 static void cmd_cal_show(const app_t *app)
 {
-    const calib_t *c = &app->calib;
     term_puts_P(PSTR("= cal status="));
     term_puts_P(cal_name_P(app->cal));
     term_eol();
-    term_puts_P(PSTR("= cal gyro bias="));
-    floats(c->gyro_bias_dps, 3u, 3u);
-    source(c, CALIB_HAS_GYRO);
-    term_puts_P(PSTR("= cal accel offset="));
-    floats(c->accel_offset_mps2, 3u, 4u);
-    term_puts_P(PSTR(" matrix="));
-    floats(&c->accel_m[0][0], 9u, 4u);
-    source(c, CALIB_HAS_ACCEL);
-    term_puts_P(PSTR("= cal mag offset="));
-    floats(c->mag_offset_ut, 3u, 3u);
-    term_puts_P(PSTR(" matrix="));
-    floats(&c->mag_m[0][0], 9u, 4u);
-    term_puts_P(PSTR(" field="));
-    term_fixed(c->mag_field_ut, 2u);
-    source(c, CALIB_HAS_MAG);
-    term_puts_P(PSTR("= decl "));
-    term_fixed(c->decl_deg, 2u);
-    term_eol();
+    show(&app->calib, 0u);
 }
 
 /* cal mag set offset|row1|row2|row3 <a> <b> <c>: results of MagMaster, Magneto, MotionCal ...
  * entered by hand, body frame, uT; calibrated = M (raw - offset). Each line is stored at once. */
-static NOINLINE void cmd_cal_mag_set(app_t *app, char **argv)
+static NOINLINE void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
 {
     static const char WHICH[] PROGMEM = "offset\0row1\0row2\0row3\0";
-    float v[3];
-    uint8_t which = 0u;
-    while (which < 4u && !cmd_word_is(argv[3], list_name_P(WHICH, which))) {
-        which++;
+    const uint8_t which = word_index(WHICH, argv[3]);
+    /* offset, then the rows: 12 floats one after the other */
+    float *dst = (float *)(void *)next + CF(mag_offset_ut) + 3u * which;
+    bool ok = which < 4u;
+    for (uint8_t i = 0u; ok && i < 3u; i++) {
+        ok = cmd_parse_float(argv[4u + i], -1000.0f, 1000.0f, &dst[i]);
     }
-    for (uint8_t i = 0u; i < 3u; i++) {
-        if (!cmd_parse_float(argv[4u + i], -1000.0f, 1000.0f, &v[i])) {
-            which = 4u;
-        }
-    }
-    if (which >= 4u) {
+    if (!ok) {
         bad_argument(PSTR("offset|row1|row2|row3 a b c"));
         return;
     }
-    calib_t next = app->calib;
-    float *dst = (which == 0u) ? next.mag_offset_ut : next.mag_m[which - 1u];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        dst[i] = v[i];
-    }
-    next.flags |= CALIB_HAS_MAG;
-    if (save(app, &next)) {
-        app->cal = CAL_LOADED;
+    if (save_mag(app, next)) {
         term_puts_P(PSTR("= cal mag "));
         term_puts_P(list_name_P(WHICH, which));
         term_putc(' ');
-        floats(v, 3u, 4u);
+        floats(dst, 3u, 4u);
         term_eol();
     }
 }
 
-static const char CAL_WORDS[] PROGMEM = "gyro\0accel\0mag\0all\0";
+/* its first four start procedures */
+static const char CAL_WORDS[] PROGMEM = "gyro\0accel\0mag\0all\0abort\0show\0clear\0";
+#define CAL_ALL 3u
+#define CAL_ABORT 4u
+#define CAL_SHOW 5u
+#define CAL_CLEAR 6u
 
 static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
 {
-    if (argc == 2u && cmd_word_is(argv[1], PSTR("abort"))) {
+    const uint8_t w = (argc >= 2u) ? word_index(CAL_WORDS, argv[1]) : 0xFFu;
+    /* a second word alone: the word; "mag set a b c d": 2; else none */
+    const uint8_t what = (argc == 2u) ? w : 0xFFu;
+    if (what == CAL_ABORT) {
         if (!calp_is_running(&app->calp)) {
             bad_argument(PSTR("nothing running"));
         } else {
@@ -332,32 +400,26 @@ static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
         }
         return;
     }
-    if (busy(app)) {
+    /* the busy check for the rest, and the copy that mag set and clear change (harmless for
+     * the others: a procedure starts over in the work area) */
+    calib_t *next = draft(app);
+    if (next == 0) {
         return;
     }
-    for (uint8_t i = 0u; argc == 2u && i < 4u; i++) {
-        if (!cmd_word_is(argv[1], list_name_P(CAL_WORDS, i))) {
-            continue;
-        }
-        if (app->dev->imu == IMU_NONE) {
-            error_line(PSTR("no-imu"), PSTR("no IMU"));
-        } else if ((i == 2u || i == 3u) && !app->dev->has_mag) {
-            error_line(PSTR("no-mag"), PSTR("no magnetometer"));
-        } else {
-            calp_start(&app->calp, (calp_sensor_t)(i + 1u), i == 3u, app->dev->asa,
+    if (what <= CAL_ALL) {
+        if (!missing(app, what >= 2u)) {
+            calp_start(&app->calp, (calp_sensor_t)(what + 1u), what == CAL_ALL, app->dev->asa,
                        app->last_ms);
         }
-        return;
-    }
-    if (argc == 7u && cmd_word_is(argv[1], PSTR("mag")) && cmd_word_is(argv[2], PSTR("set"))) {
-        cmd_cal_mag_set(app, argv);
-    } else if (argc == 2u && cmd_word_is(argv[1], PSTR("show"))) {
+    } else if (argc == 7u && w == 2u && cmd_word_is(argv[2], PSTR("set"))) {
+        cmd_cal_mag_set(app, next, argv);
+    } else if (what == CAL_SHOW) {
         cmd_cal_show(app);
-    } else if (argc == 2u && cmd_word_is(argv[1], PSTR("clear"))) {
-        calib_t next;
-        calib_identity(&next);
-        next.decl_deg = app->calib.decl_deg;  /* the declination is a setting, not a calibration */
-        if (save(app, &next)) {
+    } else if (what == CAL_CLEAR) {
+        const float decl = next->decl_deg;  /* the declination is a setting, not a calibration */
+        calib_identity(next);
+        next->decl_deg = decl;
+        if (save(app, next)) {
             app->cal = CAL_NONE;
             term_puts_P(PSTR("= cal cleared"));
             term_eol();
@@ -367,25 +429,32 @@ static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
     }
 }
 
-static NOINLINE void cmd_decl(app_t *app, uint8_t argc, char **argv)
+static bool cmd_decl(app_t *app, char **argv)
 {
     float deg = 0.0f;
-    if (argc != 2u || !cmd_parse_float(argv[1], -180.0f, 180.0f, &deg)) {
-        bad_argument(PSTR("decl -180..180"));
-        return;
+    if (!cmd_parse_float(argv[1], -180.0f, 180.0f, &deg)) {
+        return false;
     }
-    if (busy(app)) {
-        return;
+    calib_t *next = draft(app);
+    if (next != 0) {
+        next->decl_deg = deg;
+        if (save(app, next)) {
+            show(&app->calib, SHOW_DECL_STEP);
+        }
     }
-    calib_t next = app->calib;
-    next.decl_deg = deg;
-    if (!save(app, &next)) {
-        return;
-    }
-    term_puts_P(PSTR("= decl "));
-    term_fixed(deg, 2u);
-    term_eol();
+    return true;
 }
+
+static const char COMMANDS[] PROGMEM = "help\0info\0stream\0rate\0decl\0cal\0";
+#define COMMAND_COUNT 6u
+/* per command: the words it takes (0: its handler checks them) and its usage */
+static const uint8_t COMMAND_ARGC[COMMAND_COUNT] PROGMEM = { 0u, 1u, 2u, 2u, 2u, 0u };
+static const char USAGE_INFO[] PROGMEM = "info";
+static const char USAGE_RATE[] PROGMEM = "rate 1..100";
+static const char USAGE_DECL[] PROGMEM = "decl -180..180";
+static const char *const COMMAND_USAGE[COMMAND_COUNT] PROGMEM = {
+    0, USAGE_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, 0
+};
 
 NOINLINE void app_run_line(app_t *app, char *line)
 {
@@ -398,37 +467,37 @@ NOINLINE void app_run_line(app_t *app, char *line)
         bad_argument(PSTR("too many words"));
         return;
     }
-    static const char COMMANDS[] PROGMEM = "help\0info\0stream\0rate\0decl\0cal\0";
-    uint8_t cmd = 0u;
-    while (cmd < 6u && !cmd_word_is(argv[0], list_name_P(COMMANDS, cmd))) {
-        cmd++;
-    }
-    switch (cmd) {
-    case 0u:
-        cmd_help();
-        break;
-    case 1u:
-        if (argc != 1u) {
-            bad_argument(PSTR("info"));
-        } else {
-            cmd_info(app);
-        }
-        break;
-    case 2u:
-        cmd_stream(app, argc, argv);
-        break;
-    case 3u:
-        cmd_rate(app, argc, argv);
-        break;
-    case 4u:
-        cmd_decl(app, argc, argv);
-        break;
-    case 5u:
-        cmd_cal(app, argc, argv);
-        break;
-    default:
+    const uint8_t cmd = word_index(COMMANDS, argv[0]);
+    if (cmd >= COMMAND_COUNT) {
         error_line(PSTR("unknown-command"), PSTR("type 'help' for the list"));
-        break;
+        return;
+    }
+    const uint8_t want = PGM_READ_U8(&COMMAND_ARGC[cmd]);
+    bool ok = (want == 0u || argc == want);
+    if (ok) {
+        switch (cmd) {
+        case 0u:
+            cmd_help();
+            break;
+        case 1u:
+            cmd_info(app);
+            break;
+        case 2u:
+            ok = cmd_stream(app, argv);
+            break;
+        case 3u:
+            ok = cmd_rate(app, argv);
+            break;
+        case 4u:
+            ok = cmd_decl(app, argv);
+            break;
+        default:
+            cmd_cal(app, argc, argv);
+            break;
+        }
+    }
+    if (!ok) {
+        bad_argument((const char *)PGM_READ_PTR(&COMMAND_USAGE[cmd]));
     }
 }
 
@@ -474,28 +543,26 @@ static float heading_of(const app_t *app, const float *mag, float roll, float pi
  * calibration, echoed back as MotionCal expects (Cal1: 10 values, Cal2: the 3x3 matrix). */
 static NOINLINE void motioncal_apply(app_t *app)
 {
-    if (busy(app)) {
+    calib_t *next = draft(app);
+    if (next == 0) {
         return;
     }
     const float *v = app->mc.v;
-    static const uint8_t SOFT[9] PROGMEM = { 4u, 7u, 8u, 7u, 5u, 9u, 8u, 9u, 6u };
-    calib_t next = app->calib;
-    memcpy(next.mag_offset_ut, v, sizeof next.mag_offset_ut);
-    for (uint8_t i = 0u; i < 9u; i++) {
-        next.mag_m[i / 3u][i % 3u] = v[PGM_READ_U8(&SOFT[i])];
+    /* the packet's values of calib_t's offset, matrix and field (13 floats in a row) */
+    static const uint8_t MAG[13] PROGMEM = { 0u, 1u, 2u, 4u, 7u, 8u, 7u, 5u, 9u, 8u, 9u, 6u, 3u };
+    float *dst = next->mag_offset_ut;
+    for (uint8_t i = 0u; i < 13u; i++) {
+        dst[i] = v[PGM_READ_U8(&MAG[i])];
     }
-    next.mag_field_ut = v[3];
-    next.flags |= CALIB_HAS_MAG;
-    if (!save(app, &next)) {
+    if (!save_mag(app, next)) {
         return;
     }
-    app->cal = CAL_LOADED;
     /* Cal1: the packet's accelerometer and gyro offsets (unused here: 0), then v[0..3] */
     term_puts_P(PSTR("Cal1:0,0,0,0,0,0,"));
     floats(v, 4u, 4u);
     term_eol();
     term_puts_P(PSTR("Cal2:"));
-    floats(&next.mag_m[0][0], 9u, 4u);
+    floats(&app->calib.mag_m[0][0], 9u, 4u);
     term_eol();
     term_puts_P(PSTR("@cal mag done source=motioncal"));
     term_eol();
