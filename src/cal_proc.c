@@ -24,6 +24,14 @@
 #else
 #define KEEP_PTR
 #endif
+/* A pointer gcc may not take for a known address: with -flto it otherwise propagates the
+ * address of the firmware's one calp_t into a function (inlined or with one caller, no clone
+ * needed) and every access becomes a 4-byte absolute lds/sts instead of a 2-byte ldd/std. */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
 
 /* The magnetometer part of calib_t and a fit result share a layout: offset/centre, matrix,
  * field strength, 13 floats one after the other. */
@@ -38,6 +46,13 @@ static float absf(float x)
 {
     return (x < 0.0f) ? -x : x;
 }
+
+/* Texts used more than once: one copy each (every PSTR() is an array of its own) */
+static const char S_TIMEOUT[] PROGMEM = "timeout";
+static const char S_FIT[] PROGMEM = "fit";
+static const char S_COVERAGE[] PROGMEM = "coverage";
+static const char S_DONE_OFFSET[] PROGMEM = "done offset=";
+static const char S_SAMPLES[] PROGMEM = " samples=";
 
 static const char FACES[] PROGMEM = "x+\0x-\0y+\0y-\0z+\0z-";
 
@@ -214,6 +229,7 @@ void calp_abort(calp_t *p)
 /* The procedure of one sensor ended well: chain on, or stop. */
 static calp_event_t finish(calp_t *p)
 {
+    OPAQUE(p);
     const calp_sensor_t s = p->sensor;
     p->sensor = CALP_IDLE;
     /* the next procedure of a chain begins with the next sample: until then the work area is
@@ -305,14 +321,14 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const cal
         out->flags |= CALIB_HAS_GYRO;
         event(CALP_GYRO, PSTR("done bias="));
         vec(out->gyro_bias_dps, 3u, 3u);
-        term_puts_P(PSTR(" samples="));
+        term_puts_P(S_SAMPLES);
         term_u32(p->sum_n);
         term_eol();
         return finish(p);
     }
     if (now_ms - p->start_ms >= CALP_GYRO_TIMEOUT_MS) {
         say_P(PSTR("Never still"));
-        return fail(p, PSTR("timeout"));
+        return fail(p, S_TIMEOUT);
     }
     return CALP_RUNNING;
 }
@@ -438,11 +454,11 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
     float *offset = out->accel_offset_mps2;
     if (!calp_accel_solve(p->u.accel.mean, offset, out->accel_m)) {
         say_P(PSTR("Faces not flat?"));
-        return fail(p, PSTR("fit"));
+        return fail(p, S_FIT);
     }
     out->flags |= CALIB_HAS_ACCEL;
     float v[V_RES + 1 - FVM_SPLIT];
-    event(CALP_ACCEL, PSTR("done offset="));
+    event(CALP_ACCEL, S_DONE_OFFSET);
     vec(offset, 3u, 4u);
     (void)fvm_run(P_SCALE_CROSS, &out->accel_m[0][0], v);
     term_puts_P(PSTR(" scale="));
@@ -511,7 +527,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
         }
     }
     if (now_ms - p->start_ms >= CALP_ACCEL_TIMEOUT_MS) {
-        return fail(p, PSTR("timeout"));
+        return fail(p, S_TIMEOUT);
     }
     return CALP_RUNNING;
 }
@@ -539,7 +555,9 @@ NOINLINE void calp_feed_mag(calp_t *p, const int16_t counts[3])
 
 /* Units per count and the AK8963-to-body axes, body = (y, -x, z) (HARDWARE.md 3.4), from the
  * conversion of the samples itself: a count of 1 on each axis gives each axis' uT per count
- * ((1 (ASA + 128)) k is (ASA + 128) k exactly) with the body's signs. */
+ * ((1 (ASA + 128)) k is (ASA + 128) k exactly) with the body's signs. Written over the identity
+ * that mag_fit_solve_begin() puts in res.w without a frame: where the frame waits for the frame
+ * change (mag_fit.h), so neither a 3 x 3 copy on the stack nor its copy into the solver. */
 static void mag_frame(const uint8_t asa[3], float t[3][3])
 {
     int16_t one[3];
@@ -548,7 +566,9 @@ static void mag_frame(const uint8_t asa[3], float t[3][3])
         one[i] = 1;   /* a loop: an initialised array would be copied from a constant in RAM */
     }
     imu_mag_body_ut(one, asa, d);
-    memset(t, 0, 9u * sizeof(float));
+    OPAQUE(t);
+    t[0][0] = 0.0f;
+    t[1][1] = 0.0f;
     t[0][1] = d[0];
     t[1][0] = d[1];
     t[2][2] = d[2];
@@ -570,13 +590,13 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
         term_puts_P(PSTR(", residual % "));
         term_fixed(fig->residual_pct, 2u);
         term_eol();
-        return fail(p, st == MAG_FIT_ERR_COVERAGE ? PSTR("coverage") : PSTR("fit"));
+        return fail(p, st == MAG_FIT_ERR_COVERAGE ? S_COVERAGE : S_FIT);
     }
     *out = *cal;
     /* centre, w, field lie in the same order in both (checked below at compile time) */
     memcpy(out->mag_offset_ut, body->centre, MAG_FLOATS * sizeof(float));
     out->flags |= CALIB_HAS_MAG;
-    event(CALP_MAG, PSTR("done offset="));
+    event(CALP_MAG, S_DONE_OFFSET);
     vec(body->centre, 3u, 2u);
     term_puts_P(PSTR(" field="));
     term_fixed(body->field, 2u);
@@ -584,7 +604,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
     term_fixed(body->residual_pct, 2u);
     term_puts_P(PSTR(" coverage="));
     term_u32(body->coverage_pct);
-    term_puts_P(PSTR(" samples="));
+    term_puts_P(S_SAMPLES);
     term_u32(body->n);
     term_eol();
     return finish(p);
@@ -607,23 +627,22 @@ static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t 
     if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.area.fit) >= cfg.min_samples) {
         /* the solve gives the result in the body frame and uT directly, so the field gate
          * (15..100 uT) applies as it is: field_scale stays 1 */
-        float t[3][3];
-        mag_frame(p->asa, t);
-        cfg.frame = (const float(*)[3])t;
         p->u.mag.solving = true;
-        mag_fit_solve_begin(&p->u.mag.area.solve.sv, &p->u.mag.area.fit, &cfg);
+        mag_fit_solver_t *sv = &p->u.mag.area.solve.sv;
+        mag_fit_solve_begin(sv, &p->u.mag.area.fit, &cfg);
+        mag_frame(p->asa, sv->res.w);
         return CALP_RUNNING;
     }
     if (now_ms - p->start_ms >= CALP_MAG_TIMEOUT_MS) {
         if (mag_fit_count(&p->u.mag.area.fit) == 0u) {
             say_P(PSTR("No mag data"));
-            return fail(p, PSTR("timeout"));
+            return fail(p, S_TIMEOUT);
         }
         term_puts_P(PSTR("# Only "));
         term_u32(cov);
         term_puts_P(PSTR(" % covered"));
         term_eol();
-        return fail(p, PSTR("coverage"));
+        return fail(p, S_COVERAGE);
     }
     return CALP_RUNNING;
 }
