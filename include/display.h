@@ -7,6 +7,7 @@
 
 #include <stdbool.h>
 #include "app.h"
+#include "compass.h"
 #include "gfx.h"
 #include "i2c_bus.h"
 #include "mpu9250.h"
