@@ -26,7 +26,7 @@ static fusion_t f;
 
 int main(void)
 {
-    fusion_init(&f, 0);
+    fusion_init(&f);
     float acc[3] = { 0.3f, -0.2f, -9.78f };
     float gyr[3] = { 0.5f, -0.3f, 10.0f };
     float mag[3] = { 24.0f, 1.0f, 41.5f };

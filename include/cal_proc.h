@@ -34,17 +34,18 @@ typedef enum {
 #define CALP_MAG_TIMEOUT_MS  90000u
 #define CALP_MAG_COVERAGE_PCT 90u   /**< direction bins to visit before the fit is tried */
 
-/** Statistics of one block. */
+/** Statistics of one block. Each sensor's sums, sums of squares and previous means lie one
+ * after the other in this order (block_add and the stillness program of cal_proc.c). */
 typedef struct {
-    float g_sum[3];           /* g_sum, g_sq, a_sum, a_sq: in this order (block_add) */
+    float g_sum[3];
     float g_sq[3];
+    float g_prev[3];
     float a_sum[3];
     float a_sq[3];
+    float a_prev[3];
     uint16_t n;
     uint32_t start_ms;
     bool have_prev;
-    float g_prev[3];
-    float a_prev[3];
 } calp_block_t;
 
 typedef struct {
@@ -66,8 +67,7 @@ typedef struct {
             float mean[6][3];      /**< specific force on each face, m/s^2, body frame */
         } accel;
         struct {
-            mag_fit_t fit;
-            mag_fit_solver_t sv;
+            mag_fit_area_t area;   /**< area.fit while collecting; area.solve.sv over its sums */
             bool solving;
             uint8_t reported;      /**< last progress step printed, in tens */
         } mag;
@@ -103,6 +103,18 @@ bool calp_is_running(const calp_t *p);
  * else NULL: at least 300 bytes, aligned for floats.
  */
 void *calp_scratch(calp_t *p);
+
+/** Where calp_result() lies in the work area: after the first 124 bytes of calp_scratch (the
+ *  caller's EEPROM buffer while it saves the result) and after the accelerometer's face means,
+ *  inside the magnetometer solver's work arrays, before its result, which mag_result() reads
+ *  while it fills calp_result() (all no longer needed when a procedure finishes). */
+#define CALP_RESULT_OFFSET 128u
+
+/**
+ * @brief A calib_t in the work area for calp_feed()'s @p out: the caller needs none of its own
+ * (117 bytes of the deepest stack path). Valid from a CALP_DONE until the next calp_feed().
+ */
+calib_t *calp_result(calp_t *p);
 
 /**
  * @brief One accelerometer + gyro sample, uncalibrated, body frame (m/s^2, deg/s).

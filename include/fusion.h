@@ -15,30 +15,25 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-/** Tuning of the filter. Start from fusion_settings_default. */
-typedef struct {
-    float kp_acc;             /**< accel feedback gain, rad/s per rad of tilt error */
-    float kp_mag;             /**< mag feedback gain, rad/s per rad of heading error */
-    float ki;                 /**< bias integral gain, 1/s^2 (used only while still) */
-    float kp_start;           /**< gain of both corrections during start-up */
-    float start_s;            /**< start-up duration, s */
-    float gravity_mps2;       /**< local gravity, m/s^2 */
-    float acc_reject_mps2;    /**< reject accel when | |f| - g | exceeds this, m/s^2 */
-    float acc_reject_deg;     /**< reject accel when its tilt disagrees by more, deg */
-    float mag_reject_ut;      /**< reject mag when its vertical or horizontal part moves, uT */
-    float reject_hold_s;      /**< a rejection lasts at least this long after a bad sample, s */
-    float recovery_s;         /**< rejected longer than this: accept again (re-learn mag), s */
-    float still_dps;          /**< still when |gyro - bias| is below this, deg/s */
-    float still_s;            /**< ... for this long before the bias integral runs, s */
-    float declination_deg;    /**< added to the yaw output, deg */
-} fusion_settings_t;
-
-/** Defaults, tuned on BROAD trial 02 and the synthetic tests (test/test_fusion.c). */
-extern const fusion_settings_t fusion_settings_default;
+/** @name The filter's tuning (fixed: a settings copy would cost 56 bytes of the 2 KB SRAM) */
+/** @{ */
+#define FUSION_KP_ACC 0.5f          /**< accel feedback gain, rad/s per rad of tilt error */
+#define FUSION_KP_MAG 0.1f          /**< mag feedback gain, rad/s per rad of heading error */
+#define FUSION_KI 0.2f              /**< bias integral gain, 1/s^2 (used only while still) */
+#define FUSION_KP_START 10.0f       /**< gain of both corrections during start-up */
+#define FUSION_START_S 1.5f         /**< start-up duration, s */
+#define FUSION_GRAVITY_MPS2 9.80665f
+#define FUSION_ACC_REJECT_MPS2 0.98f /**< reject accel when | |f| - g | exceeds this, m/s^2 */
+#define FUSION_ACC_REJECT_DEG 8.0f  /**< reject accel when its tilt disagrees by more, deg */
+#define FUSION_MAG_REJECT_UT 8.0f   /**< reject mag when its vertical or horizontal part moves */
+#define FUSION_REJECT_HOLD_S 0.1f   /**< a rejection lasts at least this long after a bad one */
+#define FUSION_RECOVERY_S 10.0f     /**< rejected longer than this: accept again (re-learn) */
+#define FUSION_STILL_DPS 5.0f       /**< still when |gyro - bias| is below this, deg/s */
+#define FUSION_STILL_S 0.5f         /**< ... for this long before the bias integral runs, s */
+/** @} */
 
 /** Filter state, caller-allocated. Treat the fields as read-only. */
 typedef struct {
-    fusion_settings_t set;    /**< copy of the settings */
     float q[4];               /**< q(body -> NED), scalar first (w, x, y, z), normalised by
                                    each correction (between corrections its norm drifts by
                                    |w dt / 2|^2 per sample, far below 1e-3) */
@@ -56,6 +51,8 @@ typedef struct {
     float g_lo2;              /**< (g - acc_reject)^2, precomputed */
     float g_hi2;              /**< (g + acc_reject)^2, precomputed */
     float tilt_sin2;          /**< 0.25 * sin^2(acc_reject_deg), precomputed */
+    float still2;             /**< (still_dps in rad/s)^2, precomputed */
+    float mag_reject_ut;      /**< FUSION_MAG_REJECT_UT, as a register of the programs */
     uint8_t flags;            /**< FUSION_FLAG_* */
 } fusion_t;
 
@@ -66,14 +63,13 @@ typedef struct {
 #define FUSION_FLAG_STILL 0x10u         /**< last correction ran the bias integral */
 
 /**
- * @brief Initialise the filter with the given settings (NULL = defaults).
+ * @brief Initialise the filter (tuning: the FUSION_* constants above).
  * @param f state to initialise
- * @param settings tuning, copied; NULL selects fusion_settings_default
  */
-void fusion_init(fusion_t *f, const fusion_settings_t *settings);
+void fusion_init(fusion_t *f);
 
 /**
- * @brief Forget the attitude, the bias and the references; keep the settings.
+ * @brief Forget the attitude, the bias and the references.
  * @param f state
  */
 void fusion_reset(fusion_t *f);
@@ -116,7 +112,8 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
                    const float mag_ut[3], float dt_s);
 
 /**
- * @brief Euler angles of the estimate, aerospace ZYX, degrees, declination added to yaw.
+ * @brief Euler angles of the estimate, aerospace ZYX, degrees (yaw from magnetic north: the
+ * caller adds its declination).
  * @param f state
  * @param roll_deg out, (-180, 180]
  * @param pitch_deg out, [-90, 90]
@@ -129,6 +126,19 @@ void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *y
  * @param f state
  * @param bias_dps out, 3 values
  */
+/**
+ * The quaternion helpers the filter is made of, public for the gyro-only integration
+ * (q = q(body -> NED), scalar first). quat_turn: q += q (x) (0, h), h the half rotation
+ * angles in rad (no normalisation). quat_normalise: false (q untouched) when q is no longer
+ * a finite non-zero quaternion. quat_from_euler / quat_euler: roll, pitch, yaw in degrees,
+ * aerospace sequence ZYX; quat_euler gives roll and pitch by the accelerometer's formulas on
+ * the rotated gravity (so through pitch +-90 the same way) and yaw in [0, 360).
+ */
+void quat_turn(float q[4], const float h[3]);
+bool quat_normalise(float q[4]);
+void quat_from_euler(float q[4], const float e_deg[3]);
+void quat_euler(const float q[4], float e_deg[3]);
+
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3]);
 
 #endif /* FUSION_H */

@@ -36,10 +36,13 @@ void imu_accel_mean_mps2(const int32_t sum[3], uint16_t n, uint8_t fs, float out
 /** @brief Mean of @p n gyro samples from their chip-frame sums, body frame, deg/s. */
 void imu_gyro_mean_dps(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3]);
 
-/** @brief Map an MPU chip-frame vector into the body frame (x, -y, -z). */
+/** @brief Map an MPU chip-frame vector into the body frame (x, -y, -z); may be in place. */
 void imu_mpu_to_body(const float chip[3], float body[3]);
 
-/** @brief Map an AK8963 chip-frame vector into the body frame (y, -x, z): HARDWARE.md 3.4. */
+/**
+ * @brief Map an AK8963 chip-frame vector into the body frame (y, -x, z): HARDWARE.md 3.4; may be
+ * in place.
+ */
 void imu_ak_to_body(const float chip[3], float body[3]);
 
 #endif /* IMU_UNITS_H */

@@ -19,6 +19,7 @@
 #define MAG_FIT_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 /** Largest accepted |m - ref| per axis, counts (ref = the first sample). See mag_fit_add(). */
@@ -54,7 +55,8 @@ typedef struct {
     int16_t min[3];          /**< per-axis extremes of the accepted samples (absolute counts) */
     int16_t max[3];
     uint8_t bins[(MAG_FIT_BINS + 7u) / 8u]; /**< direction bins visited (bitmap) */
-    uint8_t solving;         /**< a solve is running: samples are refused */
+    uint8_t solving;         /**< 1: a solve is running, 2: the sums are spent (a solve in
+                                  mag_fit_area_t): samples are refused */
     int64_t s[MAG_FIT_NSUM]; /**< sums of d^(a,b,c), order of mag_fit.c's monomial table (last:
                                   the small fields above stay within the AVR's 6-bit load
                                   displacement) */
@@ -94,46 +96,81 @@ typedef struct {
     uint32_t n;           /**< samples used */
 } mag_fit_result_t;
 
-/** Work area of a solve (caller-allocated; 336 bytes on the AVR; needed only while solving).
- * Treat as opaque. */
+/** Floats of a solver's work arrays (mom, s and u below): they end where its result begins. */
+#define MAG_FIT_WORK 68u
+
+/** Work area of a solve (caller-allocated; 388 bytes on the AVR; needed only while solving).
+ * Treat as opaque. It may lie apart from the accumulator (then the sums stay valid: more samples
+ * and another solve may follow), or over the accumulator's sums as in mag_fit_area_t. The work
+ * arrays come first: the first 272 bytes (MAG_FIT_WORK floats) are written only after the solve
+ * has read the sums (mag_fit.c's tables order the reads and writes), so they may share the sums'
+ * memory; everything after them is written from the begin on. */
 typedef struct {
-    mag_fit_t *fit;
-    mag_fit_status_t status;
-    uint8_t phase;
-    uint8_t idx;
-    float inv[5];      /**< 1 / (n s^deg), deg 0..4: sums to normalised moments */
+    /* The work arrays: while the sums are converted (one float per sum, sum / (n s^deg)) each
+       float lands at its place in mag_fit.c's table POS, within mom, s and u.l, where the
+       Cholesky factor is not yet written and no unread sum lies; mom[0..8] keep the moments of
+       x y z xx xy xz yy yz zz until the covariance. */
+    float mom[12];
     float s;           /**< scale of the normalised coordinates, counts */
     union {
-        struct {
-            int16_t k[3];  /**< shift of the sums, counts */
-            uint8_t ax;    /**< axis being shifted */
-            uint8_t j;     /**< Pascal pass 1..4 */
-            uint8_t m;     /**< slot */
-        } sh;
         float l[55];   /**< packed lower triangle of the Cholesky factor of the 10 x 10 moment
                             matrix of (x^2 .. z, 1); l[45..53] end as the solution
                             a b c d e f g h i (normalised coordinates), l[54] as the mean
                             squared algebraic residual */
         struct {
-            /* over l[0..43] (the solution and the residual stay); the scalars first, so that
-               they lie within the AVR's 6-bit load displacement from the solver */
+            /* over l[0..44] (the solution and the residual stay). mag_fit.c's float stack
+               machine names these by their offset from s (bank a, 40 floats: a[0][0] must lie
+               within) and l[45..54] and res by theirs from l[45] (bank b): keep the order */
             float gamma;   /**< 1 + c'^T A c' */
-            float d;       /**< det A */
-            float dy;      /**< det Y */
+            float d;       /**< det A, then det A' */
+            float dy;      /**< det Y; scratch of the scale and the gates */
             float dz;      /**< det T (frame change), then det Z */
             float lam;     /**< smallest eigenvalue, Newton iterate */
-            float mu[3];   /**< centre in the sensor frame (frame change), then mean of the
-                                normalised coordinates */
-            float a[3][3]; /**< A */
-            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
-                                frame T from the begin to the frame change), then scratch */
-            float g[3][3]; /**< adjugate, then the covariance product */
+            float t;       /**< scratch of the programs */
+            float mu[3];   /**< centre in the sensor frame (frame change) */
             float h[3][3]; /**< adjugate, covariance */
+            float g[3][3]; /**< adjugate, then the covariance product */
+            float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the
+                                frame T from the begin to the frame change), then M - lam I */
+            float a[3][3]; /**< A */
         } e;
     } u;
+    /* written from the begin on: never over the sums */
     mag_fit_result_t res;
-    mag_fit_config_t cfg;  /**< read by the begin and the gates only: last */
+    mag_fit_config_t cfg;  /**< read by the begin and the gates only */
+    mag_fit_t *fit;
+    union {
+        struct {
+            int16_t k[3];   /**< shift of the sums, counts */
+            uint16_t range; /**< largest range, counts: the scale of the normalisation */
+            uint8_t ax;     /**< axis being shifted */
+            uint8_t j;      /**< Pascal pass 1..4 */
+            uint8_t m;      /**< slot */
+        } sh;
+        struct {
+            float inv[5];   /**< 1 / (n s^deg), deg 0..4: sums to normalised moments */
+            float s;        /**< s, until the conversion's end puts it in place */
+        } nm;
+    } h;
+    mag_fit_status_t status;
+    uint8_t phase;
+    uint8_t idx;
 } mag_fit_solver_t;
+
+/**
+ * An accumulator and its solver in one piece of memory (the firmware's calibration work area):
+ * the solver's work arrays overlay the sums, which the solve reads once (a solve of
+ * mag_fit_solve_begin(&a->solve.sv, &a->fit, cfg)). Afterwards the sums are spent: the
+ * accumulator refuses samples until mag_fit_init() (count, extremes and coverage still read
+ * back as they were). sizeof: 418 bytes on the AVR instead of 302 + 388 apart.
+ */
+typedef union {
+    mag_fit_t fit;
+    struct {
+        uint8_t fit_head[offsetof(mag_fit_t, s)]; /**< n .. solving of fit: kept */
+        mag_fit_solver_t sv;
+    } solve;
+} mag_fit_area_t;
 
 /** @brief Default gates: 500 samples, 60 % bins, 40 % spread, residual 10 %, field 15..100 uT
  * with field_scale 1 (set field_scale to the units per count, or clear field_gate). */
@@ -172,15 +209,18 @@ bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
 
 /**
  * @brief Start a solve. Samples are refused until it ends. The sums are re-referenced in place to
- * the min/max midpoint, exactly, so the accumulator stays valid for more samples and another
- * solve after a refusal. The solver keeps a pointer to @p fit and a copy of @p cfg. There is no
- * abort: to abandon a solve, stop stepping and mag_fit_init() the accumulator.
+ * the min/max midpoint, exactly, so with a solver apart from @p fit the accumulator stays valid
+ * for more samples and another solve after a refusal; a solver over the sums (mag_fit_area_t,
+ * the only supported overlap) spends them once it has read them. The results are the same bits
+ * either way. The solver keeps a pointer to @p fit and a copy of @p cfg. There is no abort: to
+ * abandon a solve, stop stepping and mag_fit_init() the accumulator.
  */
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg);
 
 /**
- * @brief Run one bounded step of the solve: at most 13,000 AVR cycles (0.81 ms) measured in
- * simavr; a whole solve is about 65 steps and 525,000 cycles (33 ms), the frame change included.
+ * @brief Run one bounded step of the solve: at most 15,500 AVR cycles (0.97 ms) measured in
+ * simavr; a whole solve is about 70 steps and 700,000 cycles (44 ms), the frame change included
+ * (most of its float arithmetic runs on fvm.h's stack machine: less flash, more cycles).
  * @return MAG_FIT_BUSY while more steps are needed, then the final status (repeated if called
  * again).
  */

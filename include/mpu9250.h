@@ -19,6 +19,17 @@
 /** Bytes of one burst: INT_STATUS, 14 accel/temp/gyro, 8 AK8963 (ST1, 6 data, ST2). */
 #define MPU9250_BURST_LEN 23u
 
+/** @name The FIFO (RM 4.17): every sample pushes accel then gyro, 12 big-endian bytes */
+/** @{ */
+#define MPU9250_FIFO_SAMPLE 12u
+#define MPU9250_FIFO_SIZE 512u
+#define MPU9250_REG_FIFO_COUNT 0x72u   /**< FIFO_COUNTH, then L (reading H latches both) */
+#define MPU9250_REG_FIFO_DATA 0x74u    /**< FIFO_R_W */
+#define MPU9250_REG_MAG_DATA 0x49u     /**< EXT_SENS_DATA_00: the AK8963's ST1 .. ST2 */
+#define MPU9250_MAG_DATA_LEN 8u
+#define MPU9250_REG_USER_CTRL 0x6Au
+/** @} */
+
 typedef enum {
     IMU_NONE = 0,
     IMU_MPU9250,
@@ -73,6 +84,17 @@ status_t mpu9250_read(const mpu9250_t *dev, mpu9250_raw_t *out) WARN_UNUSED;
 
 /** @brief Decode a burst read from INT_STATUS (pure). */
 void mpu9250_decode(const mpu9250_t *dev, const uint8_t *burst, mpu9250_raw_t *out);
+
+/** @brief One FIFO sample (MPU9250_FIFO_SAMPLE bytes) into out->accel and out->gyro; out->fresh
+ *  is set, the other fields are left alone. */
+void mpu9250_decode_fifo(const uint8_t *sample, mpu9250_raw_t *out);
+
+/** @brief The AK8963's ST1 .. ST2 as copied by the MPU's I2C master (MPU9250_MAG_DATA_LEN
+ *  bytes from MPU9250_REG_MAG_DATA) into out->mag, mag_new (ST1.DRDY) and mag_overflow. */
+void mpu9250_decode_mag(const mpu9250_t *dev, const uint8_t *st1_to_st2, mpu9250_raw_t *out);
+
+/** @brief The USER_CTRL value that empties the FIFO and keeps everything else running. */
+uint8_t mpu9250_fifo_reset_ctrl(const mpu9250_t *dev);
 
 /** @brief Name for reports, in flash (pgm.h): "mpu9250", "mpu9255", "mpu6500" or "none". */
 const char *mpu9250_imu_name_P(imu_kind_t imu);

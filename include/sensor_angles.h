@@ -18,6 +18,9 @@ void angles_accel_roll_pitch(const float f[3], float *roll_deg, float *pitch_deg
  */
 float angles_mag_heading(const float m[3], float roll_deg, float pitch_deg);
 
+/** @brief atan2(y, x) in degrees (one copy of the call and the conversion, shared). */
+float angles_atan2_deg(float y, float x);
+
 /** @brief Wrap an angle into [0, 360). */
 float angles_wrap360(float deg);
 

@@ -15,6 +15,21 @@
 /** @brief Send the power-up sequence (page addressing mode, charge pump on, display on). */
 status_t ssd1306_init(const i2c_bus_t *bus) WARN_UNUSED;
 
+/** Bytes of the page selection: control byte, page start, column low and high nibbles. */
+#define SSD1306_SELECT_LEN 4u
+
+/**
+ * @brief The ssd1306_select_page() transfer written into @p cmd, for a caller that keeps it
+ * in a buffer of its own (the control byte, 0x00, first).
+ */
+static inline void ssd1306_select_cmd(uint8_t cmd[SSD1306_SELECT_LEN], uint8_t page)
+{
+    cmd[0] = 0x00u;                          /* control: commands */
+    cmd[1] = (uint8_t)(0xB0u | (page & 7u)); /* page start */
+    cmd[2] = 0x00u;                          /* column low nibble 0 */
+    cmd[3] = 0x10u;                          /* column high nibble 0 */
+}
+
 /**
  * @brief Point the RAM cursor at column 0 of @p page (page addressing mode).
  */

@@ -16,6 +16,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <stdarg.h>
+#include <stdio.h>
 #include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
@@ -215,12 +216,78 @@ static void board_ssd_init_quiet(board_t *b)
     }
 }
 
+/* Development aid: MARG_SIM_SP_TRACE=file samples SP every 23 cycles and writes, at exit,
+ * the live stack (SP+1 .. RAMEND) at its lowest point, preceded by that SP: the exact call
+ * chain of the deepest moment (tools read it with the ELF's return addresses). */
+static struct {
+    uint16_t min_sp;
+    uint32_t pc;
+    uint64_t cycle;
+    uint8_t live[0x800];
+} g_sp_trace = { 0xFFFFu, 0u, 0u, { 0 } };
+
+/* A frame set-up writes SPH, then SPL (`out`, two instructions): SP is not a real value in
+ * between. (Push and pop change both bytes inside one instruction, which the cycle timer
+ * never splits.) */
+static bool g_sp_half;
+
+static void sp_write_cb(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+{
+    (void)param;
+    avr->data[addr] = v;
+    g_sp_half = (addr == 0x5Eu);
+}
+
+static void sp_trace_check(struct avr_t *avr)
+{
+    const uint16_t sp = (uint16_t)(avr->data[0x5D] | (avr->data[0x5E] << 8));
+    if (g_sp_half) {
+        return;
+    }
+
+    if (sp < g_sp_trace.min_sp && sp >= 0x100u && sp <= 0x8FFu) {
+        g_sp_trace.min_sp = sp;
+        g_sp_trace.pc = avr->pc;
+        g_sp_trace.cycle = avr->cycle;
+        memcpy(g_sp_trace.live, &avr->data[sp + 1u], 0x8FFu - sp);
+    }
+}
+
+static avr_cycle_count_t sp_trace_cb(struct avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    sp_trace_check(avr);
+    return when + 23u;
+}
+
+static void sp_trace_save(void)
+{
+    const char *path = getenv("MARG_SIM_SP_TRACE");
+    FILE *f = (path != NULL && g_sp_trace.min_sp != 0xFFFFu) ? fopen(path, "wb") : NULL;
+    if (f != NULL) {
+        fwrite(&g_sp_trace.min_sp, 2, 1, f);
+        fwrite(&g_sp_trace.pc, 4, 1, f);
+        fwrite(&g_sp_trace.cycle, 8, 1, f);
+        fwrite(g_sp_trace.live, 1, 0x8FFu - g_sp_trace.min_sp, f);
+        fclose(f);
+    }
+}
+
 static int board_build_avr(board_t *b, uint64_t start_cycle)
 {
     struct avr_t *avr = avr_make_mcu_by_name("atmega328p");
     if (avr == NULL) {
         fprintf(stderr, "marg-sim: simavr does not know the atmega328p\n");
         return -1;
+    }
+    /* Development aid, never used by the tests: MARG_SIM_FLASH_KB=64 gives the core more flash
+     * than the ATmega328P's 32 KB, to try a feature before the firmware has been made to fit
+     * (link it with -Wl,--noinhibit-exec). Everything else stays the 328P. */
+    const char *flash_kb = getenv("MARG_SIM_FLASH_KB");
+    if (flash_kb != NULL && atoi(flash_kb) > 32 && atoi(flash_kb) <= 128) {
+        avr->flashend = (uint32_t)atoi(flash_kb) * 1024u - 1u;
+        fprintf(stderr, "marg-sim: development flash of %s KB (not a real ATmega328P)\n",
+                flash_kb);
     }
     avr_init(avr);
     avr->frequency = BOARD_F_CPU;
@@ -231,6 +298,11 @@ static int board_build_avr(board_t *b, uint64_t start_cycle)
     avr->log = LOG_WARNING;
     avr->cycle = start_cycle;      /* no timer is pending yet: safe to move the clock */
     avr->data[REG_MCUSR] = MCUSR_PORF;
+    if (getenv("MARG_SIM_SP_TRACE") != NULL) {
+        avr_cycle_timer_register(avr, 23u, sp_trace_cb, NULL);
+        avr_register_io_write(avr, 0x5Du, sp_write_cb, NULL);
+        avr_register_io_write(avr, 0x5Eu, sp_write_cb, NULL);
+    }
     b->avr = avr;
     b->halted = false;
     b->pending_reset = -1;
@@ -276,6 +348,15 @@ static void board_destroy_avr(board_t *b)
     eeprom_store_capture(&b->eeprom);
     if (b->host.stack) {
         stack_meter_measure(&b->stack, b->avr);
+        /* development aid: MARG_SIM_SRAM_DUMP=file writes the SRAM (0x100..0x8ff) at exit, so
+         * that the return addresses left below the stack show its deepest call chain */
+        sp_trace_save();
+        const char *dump = getenv("MARG_SIM_SRAM_DUMP");
+        FILE *f = (dump != NULL) ? fopen(dump, "wb") : NULL;
+        if (f != NULL) {
+            fwrite(&b->avr->data[0x100], 1, 0x800, f);
+            fclose(f);
+        }
     }
     avr_terminate(b->avr);
     free(b->avr);

@@ -7,10 +7,13 @@
 #include <stddef.h>
 #include <string.h>
 #include "cal_proc.h"
+#include "cal_store.h"
+#include "fvm.h"
 #include "status.h"
 #include "imu_units.h"
 #include "pgm.h"
 #include "profile.h"
+#include "sensor_angles.h"
 #include "term.h"
 
 /* Out of line and not cloned for the one calp_t of the firmware: with -flto, gcc otherwise
@@ -20,6 +23,14 @@
 #define KEEP_PTR __attribute__((noinline, noclone))
 #else
 #define KEEP_PTR
+#endif
+/* A pointer gcc may not take for a known address: with -flto it otherwise propagates the
+ * address of the firmware's one calp_t into a function (inlined or with one caller, no clone
+ * needed) and every access becomes a 4-byte absolute lds/sts instead of a 2-byte ldd/std. */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
 #endif
 
 /* The magnetometer part of calib_t and a fit result share a layout: offset/centre, matrix,
@@ -35,6 +46,13 @@ static float absf(float x)
 {
     return (x < 0.0f) ? -x : x;
 }
+
+/* Texts used more than once: one copy each (every PSTR() is an array of its own) */
+static const char S_TIMEOUT[] PROGMEM = "timeout";
+static const char S_FIT[] PROGMEM = "fit";
+static const char S_COVERAGE[] PROGMEM = "coverage";
+static const char S_DONE_OFFSET[] PROGMEM = "done offset=";
+static const char S_SAMPLES[] PROGMEM = " samples=";
 
 static const char FACES[] PROGMEM = "x+\0x-\0y+\0y-\0z+\0z-";
 
@@ -82,9 +100,9 @@ static void vec(const float *v, uint8_t n, uint8_t decimals)
 
 static void block_reset(calp_block_t *b, uint32_t now_ms)
 {
-    for (uint8_t i = 0u; i < 3u; i++) {
-        b->g_sum[i] = b->g_sq[i] = b->a_sum[i] = b->a_sq[i] = 0.0f;
-    }
+    /* the sums and sums of squares; the previous means stay */
+    memset(b->g_sum, 0, 6u * sizeof(float));
+    memset(b->a_sum, 0, 6u * sizeof(float));
     b->n = 0u;
     b->start_ms = now_ms;
 }
@@ -109,6 +127,22 @@ void calp_init(calp_t *p)
 bool calp_is_running(const calp_t *p)
 {
     return p->sensor != CALP_IDLE || p->next != CALP_IDLE;
+}
+
+/* calp_result()'s place: past the face means and the caller's 124-byte buffer, inside the
+ * magnetometer solver's work arrays (the fit's sums and the Cholesky factor, dead when the
+ * procedure finishes) and before the solver's result, which mag_result() reads while it writes
+ * calp_result() (C99 has no static assert: a negative array size fails the build) */
+#define CALP_MAG_RES_AT (offsetof(calp_t, u.mag.area.solve.sv.res) - offsetof(calp_t, u))
+typedef char calp_result_check[(CALP_RESULT_OFFSET >= sizeof(((calp_t *)0)->u.accel) &&
+                                CALP_RESULT_OFFSET >= sizeof(cal_store_buf_t) &&
+                                CALP_RESULT_OFFSET % 4u == 0u &&
+                                CALP_RESULT_OFFSET + sizeof(calib_t) <= CALP_MAG_RES_AT) ? 1 :
+                               -1];
+
+calib_t *calp_result(calp_t *p)
+{
+    return (calib_t *)(void *)((uint8_t *)&p->u + CALP_RESULT_OFFSET);
 }
 
 void *calp_scratch(calp_t *p)
@@ -154,7 +188,7 @@ static void begin(calp_t *p, calp_sensor_t s, uint32_t now_ms)
         remaining_faces(0u);
         term_eol();
     } else {
-        mag_fit_init(&p->u.mag.fit);
+        mag_fit_init(&p->u.mag.area.fit);
         p->u.mag.solving = false;
         p->u.mag.reported = 0u;
         say_P(PSTR("Tumble the board slowly"));
@@ -195,6 +229,7 @@ void calp_abort(calp_t *p)
 /* The procedure of one sensor ended well: chain on, or stop. */
 static calp_event_t finish(calp_t *p)
 {
+    OPAQUE(p);
     const calp_sensor_t s = p->sensor;
     p->sensor = CALP_IDLE;
     /* the next procedure of a chain begins with the next sample: until then the work area is
@@ -209,36 +244,65 @@ static calp_event_t finish(calp_t *p)
 
 /* ------------------------------------------------------------------ stillness */
 
-/* One sensor of a block that ended: is the standard deviation of each axis and the drift of
- * the mean against the previous block below the thresholds? @p sum holds the 3 sums and then
- * the 3 sums of squares; @p prev the previous means (replaced by these); @p var_max is the
- * squared standard deviation threshold. Pointer walks: see vec_add. */
-static NOINLINE bool sensor_is_still(const float *sum, float *prev, float inv_n, bool have_prev,
-                                     float var_max, float drift_max)
-{
-    bool still = true;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        const float m = sum[0] * inv_n;
-        const float var = sum[3] * inv_n - m * m;
-        sum++;
-        if (var > var_max || (have_prev && absf(m - *prev) > drift_max)) {
-            still = false;
-        }
-        *prev++ = m;
-    }
-    return still;
-}
+/* The stillness test runs on the float stack machine (fvm.h): about 20 float operations per
+ * block, a byte each in flash instead of a call each. Bank a is one sensor's part of the block
+ * (its 3 sums, 3 sums of squares and 3 previous means, in this order), bank b the scratch: 1/n
+ * and the sensor's two limits from C, then the mean of the axis. */
+typedef char block_layout_same[(offsetof(calp_block_t, g_sq) - offsetof(calp_block_t, g_sum) ==
+                                3u * sizeof(float) &&
+                                offsetof(calp_block_t, g_prev) - offsetof(calp_block_t, g_sum) ==
+                                6u * sizeof(float) &&
+                                offsetof(calp_block_t, a_sum) - offsetof(calp_block_t, g_sum) ==
+                                9u * sizeof(float) &&
+                                offsetof(calp_block_t, a_sq) - offsetof(calp_block_t, a_sum) ==
+                                3u * sizeof(float) &&
+                                offsetof(calp_block_t, a_prev) - offsetof(calp_block_t, a_sum) ==
+                                6u * sizeof(float)) ? 1 : -1];
+enum { B_SUM = 0, B_SQ = 3, B_PREV = 6 };
+enum { K_INV_N = FVM_SPLIT, K_VAR_MAX, K_DRIFT_MAX, K_MEAN };
+/* one axis: m = sum / n; flags: variance sq / n - m^2 above its limit, then |m - prev| above
+ * its limit; prev = m */
+#define STILL_AXIS(i)                                                                       \
+    B_SUM + (i), K_INV_N, FVM_MUL, FVM_ST(K_MEAN),                                         \
+    B_SQ + (i), K_INV_N, FVM_MUL, K_MEAN, K_MEAN, FVM_MUL, FVM_SUB, K_VAR_MAX, FVM_GT,     \
+    K_MEAN, B_PREV + (i), FVM_SUB, FVM_ABS, K_DRIFT_MAX, FVM_GT, K_MEAN, FVM_ST(B_PREV + (i))
+static const uint8_t P_BLOCK_STILL[] PROGMEM = { STILL_AXIS(0), STILL_AXIS(1), STILL_AXIS(2),
+                                           FVM_END };
+#define STILL_VAR_FLAGS 0x2Au    /* bits 5, 3, 1: the variance of axes 0, 1, 2 */
+#define STILL_ALL_FLAGS 0x3Fu    /* and bits 4, 2, 0: their drift */
 
-/* A block ended: is it still? (both sensors; the previous means are updated for both) */
+/* The squared standard deviation limit and the drift limit of the gyro, then the accelerometer */
+static const float STILL_LIMITS[2][2] PROGMEM = {
+    { CALP_STILL_GYRO_DPS * CALP_STILL_GYRO_DPS, CALP_DRIFT_GYRO_DPS },
+    { CALP_STILL_ACC_MPS2 * CALP_STILL_ACC_MPS2, CALP_DRIFT_ACC_MPS2 },
+};
+
+/* A block ended: is the standard deviation of each axis of both sensors, and the drift of their
+ * means against the previous block, below the limits? (the previous means are updated for
+ * both sensors) */
 static bool block_is_still(calp_block_t *b)
 {
-    const float inv_n = 1.0f / (float)b->n;
-    const bool g = sensor_is_still(b->g_sum, b->g_prev, inv_n, b->have_prev,
-                                   CALP_STILL_GYRO_DPS * CALP_STILL_GYRO_DPS, CALP_DRIFT_GYRO_DPS);
-    const bool a = sensor_is_still(b->a_sum, b->a_prev, inv_n, b->have_prev,
-                                   CALP_STILL_ACC_MPS2 * CALP_STILL_ACC_MPS2, CALP_DRIFT_ACC_MPS2);
+    float k[4];
+    k[0] = 1.0f / (float)b->n;
+    const uint8_t mask = b->have_prev ? STILL_ALL_FLAGS : STILL_VAR_FLAGS;
+    uint8_t moved = 0u;
+    float *part = b->g_sum;
+    for (uint8_t i = 0u; i < 2u; i++) {
+        memcpy_P(&k[1], STILL_LIMITS[i], 2u * sizeof(float));
+        moved |= (uint8_t)(fvm_run(P_BLOCK_STILL, part, k) & mask);
+        part += 9;   /* the accelerometer's part */
+    }
     b->have_prev = true;
-    return g && a;
+    return moved == 0u;
+}
+
+/* The mean over the consecutive still blocks: out = sum / sum_n, each axis. */
+static NOINLINE void still_mean(const float *sum, uint32_t n, float *out)
+{
+    const float fn = (float)n;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        *out++ = *sum++ / fn;
+    }
 }
 
 /* ------------------------------------------------------------------ gyro */
@@ -253,32 +317,51 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const cal
         sums_reset(p);
     } else if (p->still_blocks * CALP_BLOCK_MS >= CALP_GYRO_STILL_MS) {
         *out = *cal;
-        for (uint8_t i = 0u; i < 3u; i++) {
-            out->gyro_bias_dps[i] = p->gyr_sum[i] / (float)p->sum_n;
-        }
+        still_mean(p->gyr_sum, p->sum_n, out->gyro_bias_dps);
         out->flags |= CALIB_HAS_GYRO;
         event(CALP_GYRO, PSTR("done bias="));
         vec(out->gyro_bias_dps, 3u, 3u);
-        term_puts_P(PSTR(" samples="));
+        term_puts_P(S_SAMPLES);
         term_u32(p->sum_n);
         term_eol();
         return finish(p);
     }
     if (now_ms - p->start_ms >= CALP_GYRO_TIMEOUT_MS) {
         say_P(PSTR("Never still"));
-        return fail(p, PSTR("timeout"));
+        return fail(p, S_TIMEOUT);
     }
     return CALP_RUNNING;
 }
 
 /* ------------------------------------------------------------------ accelerometer */
 
-/* |v| < lim, false for NaN: the sanity tests of the accelerometer solution (one copy of the
- * float compare instead of one per test). */
-static NOINLINE bool is_within(float v, float lim)
+/* |v| < lim, false for NaN */
+static bool is_within(float v, float lim)
 {
     return absf(v) < lim;
 }
+
+/* One row of the six-face solve on the float stack machine (fvm.h): bank a is component i of
+ * the faces (face j+ at 6 j, j- at 6 j + 3: a walk down column i of mean), bank b the row S_i0
+ * S_i1 S_i2, the offset b_i, then constants. Flags, two per entry then one for the offset: the
+ * entry is a sane diagonal (|S_ij - 1| < 0.2: scale off by less than 20 %), it is a sane cross
+ * term (|S_ij| < 0.1: faces square to each other), |b_i| < 3 (300 mg). */
+enum { R_S0 = FVM_SPLIT, R_S1, R_S2, R_B, R_HALF_G, R_SIXTH, R_TOL_DIAG, R_TOL_CROSS, R_TOL_B };
+#define SOLVE_ENTRY(j, s)                                                                   \
+    6 * (j) + 3, 6 * (j), FVM_SUB, R_HALF_G, FVM_MUL, FVM_ST(s),                            \
+    R_TOL_DIAG, s, FVM_K_1, FVM_SUB, FVM_ABS, FVM_GT, R_TOL_CROSS, s, FVM_ABS, FVM_GT
+#define SOLVE_PAIR(j) 6 * (j), 6 * (j) + 3, FVM_ADD, R_SIXTH, FVM_MUL, FVM_ADD
+static const uint8_t P_SOLVE_ROW[] PROGMEM = {
+    SOLVE_ENTRY(0, R_S0), SOLVE_ENTRY(1, R_S1), SOLVE_ENTRY(2, R_S2),
+    FVM_K_0, SOLVE_PAIR(0), SOLVE_PAIR(1), SOLVE_PAIR(2), FVM_ST(R_B),
+    R_TOL_B, R_B, FVM_ABS, FVM_GT, FVM_END
+};
+static const float SOLVE_K[R_TOL_B + 1 - R_HALF_G] PROGMEM = {
+    0.5f / IMU_G_MPS2, 0.5f / 3.0f, 0.2f, 0.1f, 3.0f
+};
+/* the flags row i needs: the diagonal test of entry i, the cross test of the others, the
+ * offset (entry 0 in bits 6 and 5, entry 1 in 4 and 3, entry 2 in 2 and 1, the offset bit 0) */
+static const uint8_t SOLVE_NEED[3] PROGMEM = { 0x4Bu, 0x33u, 0x2Du };
 
 bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
 {
@@ -286,28 +369,20 @@ bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
      * column j of S = (raw_j- - raw_j+) / 2g, and b = (raw_j+ + raw_j-) / 2 from every pair
      * (averaged). Eqs. 15-16 of the paper are the diagonal of this; the off-diagonal terms are
      * the cross-axis (misalignment) terms. Row i of S and offset i come from component i of
-     * the faces: a pointer walk down that column of mean (face j+ at 6 j, j- at 6 j + 3). */
+     * the faces. */
     float s[3][3];
+    float b[R_TOL_B + 1 - FVM_SPLIT];
+    memcpy_P(&b[R_HALF_G - FVM_SPLIT], SOLVE_K, sizeof SOLVE_K);
     float *sr = &s[0][0];
     for (uint8_t i = 0u; i < 3u; i++) {
-        const float *f = &mean[0][i];
-        float b = 0.0f;
-        for (uint8_t j = 0u; j < 3u; j++) {
-            const float plus = f[0];
-            const float minus = f[3];
-            f += 6;
-            const float v = (minus - plus) * (0.5f / IMU_G_MPS2);
-            *sr++ = v;
-            b += (plus + minus) * (0.5f / 3.0f);
-            /* scale off by 20 %, or faces not square to each other */
-            if (!((i == j) ? is_within(v - 1.0f, 0.2f) : is_within(v, 0.1f))) {
-                return false;
-            }
+        const uint8_t ok = fvm_run(P_SOLVE_ROW, (float *)(uintptr_t)&mean[0][i], b);
+        const uint8_t need = PGM_READ_U8(&SOLVE_NEED[i]);
+        if ((ok & need) != need) {
+            return false;
         }
-        offset[i] = b;
-        if (!is_within(b, 3.0f)) {
-            return false;  /* 300 mg: no real accelerometer, or the faces were not still */
-        }
+        memcpy(sr, b, 3u * sizeof(float));
+        sr += 3;
+        offset[i] = b[R_B - FVM_SPLIT];
     }
     /* M = S^-1 = adj S / det S; |det S| must exceed 0.5 (no accelerometer has scales that
      * small): is_within(0.5, |d|) is 0.5 < |d|, false for NaN */
@@ -319,25 +394,59 @@ bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
     return true;
 }
 
+/* The face programs: bank a is the mean specific force f, bank b the scratch. */
+enum { F_X = 0, F_Y, F_Z };
+enum { F_K = FVM_SPLIT, F_ACROSS, F_ALONG };
+/* flags: bit 2 |f_y| > |f_x|, bit 1 |f_z| > |f_x|, bit 0 |f_z| > |f_y| */
+static const uint8_t P_FACE_AXIS[] PROGMEM = {
+    F_Y, FVM_ABS, F_X, FVM_ABS, FVM_GT, F_Z, FVM_ABS, F_X, FVM_ABS, FVM_GT,
+    F_Z, FVM_ABS, F_Y, FVM_ABS, FVM_GT, FVM_END
+};
+/* with f_k in F_K: |f across axis k| = sqrt(|f|^2 - f_k^2) and |f along k|; flag: f_k < 0 */
+static const uint8_t P_FACE_OFF[] PROGMEM = {
+    F_X, F_X, FVM_MUL, F_Y, F_Y, FVM_MUL, FVM_ADD, F_Z, F_Z, FVM_MUL, FVM_ADD,
+    F_K, F_K, FVM_MUL, FVM_SUB, FVM_SQRT, FVM_ST(F_ACROSS), F_K, FVM_ABS, FVM_ST(F_ALONG),
+    FVM_K_0, F_K, FVM_GT, FVM_END
+};
+
 /* Face of a still specific-force vector: 0..5, or -1 if no axis is within 10 degrees of
  * gravity; *off_deg = angle to the nearest axis. */
-static int8_t face_of(const float f[3], float *off_deg)
+static int8_t face_of(float f[3], float *off_deg)
 {
-    uint8_t k = 0u;
-    for (uint8_t i = 1u; i < 3u; i++) {
-        if (absf(f[i]) > absf(f[k])) {
-            k = i;
-        }
+    float b[3];
+    /* k: the axis of the largest |f_k|, the first of equals */
+    const uint8_t gt = fvm_run(P_FACE_AXIS, f, b);
+    uint8_t k = ((gt & 4u) != 0u) ? 1u : 0u;
+    if ((gt & ((k != 0u) ? 1u : 2u)) != 0u) {
+        k = 2u;
     }
-    /* angle between the force and axis k: atan2(|f across k|, |f along k|) */
-    const float across = (float)sqrtf(mag_fit_dot(f, f, 3u, 1u, 1u) - f[k] * f[k]);
-    *off_deg = (float)atan2f(across, absf(f[k])) * 57.29578f;
+    b[F_K - FVM_SPLIT] = f[k];
+    const bool down = fvm_run(P_FACE_OFF, f, b) != 0u;
+    /* the angle between the force and axis k */
+    *off_deg = angles_atan2_deg(b[F_ACROSS - FVM_SPLIT], b[F_ALONG - FVM_SPLIT]);
     if (*off_deg > CALP_FACE_MAX_DEG) {
         return -1;
     }
     /* f is the reaction to gravity: pointing up. Axis k down means f_k < 0: face "k+". */
-    return (int8_t)(2u * k + ((f[k] < 0.0f) ? 0u : 1u));
+    return (int8_t)(2u * k + (down ? 0u : 1u));
 }
+
+/* The figures of a solved accelerometer calibration (fvm.h). P_SCALE_CROSS: bank a is M, bank b
+ * gets the paper's scale factor of each axis, 1 / M_ii, then the cross terms M_01 M_02 M_12.
+ * P_RESIDUAL: bank a is a calibrated face mean c, bank b holds g and 1000 / g from C and gets
+ * (|c| - g) in mg. */
+enum { M00 = 0, M01, M02, M10, M11, M12, M20, M21, M22 };
+enum { V_SCALE = FVM_SPLIT, V_CROSS = FVM_SPLIT + 3, V_G = FVM_SPLIT + 6, V_MG, V_RES };
+static const uint8_t P_SCALE_CROSS[] PROGMEM = {
+    FVM_K_1, M00, FVM_DIV, FVM_ST(V_SCALE), FVM_K_1, M11, FVM_DIV, FVM_ST(V_SCALE + 1),
+    FVM_K_1, M22, FVM_DIV, FVM_ST(V_SCALE + 2),
+    M01, FVM_ST(V_CROSS), M02, FVM_ST(V_CROSS + 1), M12, FVM_ST(V_CROSS + 2), FVM_END
+};
+static const uint8_t P_RESIDUAL[] PROGMEM = {
+    F_X, F_X, FVM_MUL, F_Y, F_Y, FVM_MUL, FVM_ADD, F_Z, F_Z, FVM_MUL, FVM_ADD, FVM_SQRT,
+    V_G, FVM_SUB, V_MG, FVM_MUL, FVM_ST(V_RES), FVM_END
+};
+static const float RESIDUAL_K[2] PROGMEM = { IMU_G_MPS2, 1000.0f / IMU_G_MPS2 };
 
 static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *out)
 {
@@ -345,27 +454,25 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
     float *offset = out->accel_offset_mps2;
     if (!calp_accel_solve(p->u.accel.mean, offset, out->accel_m)) {
         say_P(PSTR("Faces not flat?"));
-        return fail(p, PSTR("fit"));
+        return fail(p, S_FIT);
     }
     out->flags |= CALIB_HAS_ACCEL;
-    float v[6];
-    event(CALP_ACCEL, PSTR("done offset="));
+    float v[V_RES + 1 - FVM_SPLIT];
+    event(CALP_ACCEL, S_DONE_OFFSET);
     vec(offset, 3u, 4u);
-    for (uint8_t i = 0u; i < 3u; i++) {
-        v[i] = 1.0f / out->accel_m[i][i];  /* the paper's scale factor of each axis */
-    }
+    (void)fvm_run(P_SCALE_CROSS, &out->accel_m[0][0], v);
     term_puts_P(PSTR(" scale="));
-    vec(v, 3u, 4u);
-    v[0] = out->accel_m[0][1];
-    v[1] = out->accel_m[0][2];
-    v[2] = out->accel_m[1][2];
+    vec(&v[V_SCALE - FVM_SPLIT], 3u, 4u);
     term_puts_P(PSTR(" cross="));
-    vec(v, 3u, 4u);
+    vec(&v[V_CROSS - FVM_SPLIT], 3u, 4u);
+    memcpy_P(&v[V_G - FVM_SPLIT], RESIDUAL_K, sizeof RESIDUAL_K);
+    const float *mean = p->u.accel.mean[0];
     for (uint8_t f = 0u; f < 6u; f++) {
         float c[3];
-        calib_apply(offset, out->accel_m, p->u.accel.mean[f], c);
-        v[f] = ((float)sqrtf(mag_fit_dot(c, c, 3u, 1u, 1u)) - IMU_G_MPS2) *
-               (1000.0f / IMU_G_MPS2);
+        calib_apply(offset, out->accel_m, mean, c);
+        mean += 3;
+        (void)fvm_run(P_RESIDUAL, c, v);
+        v[f] = v[V_RES - FVM_SPLIT];   /* the scale and cross terms are printed: reuse */
     }
     term_puts_P(PSTR(" residual_mg="));
     vec(v, 6u, 2u);
@@ -381,9 +488,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
     } else if (!p->prompted && p->still_blocks * CALP_BLOCK_MS >= CALP_FACE_STILL_MS) {
         float f[3];
         float off_deg;
-        for (uint8_t i = 0u; i < 3u; i++) {
-            f[i] = p->acc_sum[i] / (float)p->sum_n;
-        }
+        still_mean(p->acc_sum, p->sum_n, f);
         const int8_t face = face_of(f, &off_deg);
         p->prompted = true;  /* one capture or prompt per still episode */
         if (face < 0) {
@@ -391,33 +496,38 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
             term_fixed(off_deg, 0u);
             term_puts_P(PSTR(" deg off"));
             term_eol();
-        } else if ((p->u.accel.done & (1u << face)) != 0u) {
-            term_puts_P(PSTR("# Face "));
-            term_puts_P(calp_face_name_P((uint8_t)face));
-            term_puts_P(PSTR(" done. Left:"));
-            remaining_faces(p->u.accel.done);
-            term_eol();
         } else {
-            memcpy(p->u.accel.mean[face], f, sizeof f);
-            p->u.accel.done |= (uint8_t)(1u << face);
-            p->progress = p->u.accel.done;
-            event(CALP_ACCEL, PSTR("face "));
-            term_puts_P(calp_face_name_P((uint8_t)face));
-            term_eol();
-            if (p->u.accel.done == 0x3Fu) {
-                return accel_done(p, cal, out);
+            const char *name_P = calp_face_name_P((uint8_t)face);
+            const bool again = (p->u.accel.done & (1u << face)) != 0u;
+            if (!again) {
+                memcpy(p->u.accel.mean[face], f, sizeof f);
+                p->u.accel.done |= (uint8_t)(1u << face);
+                p->progress = p->u.accel.done;
+                event(CALP_ACCEL, PSTR("face "));
+                term_puts_P(name_P);
+                term_eol();
+                if (p->u.accel.done == 0x3Fu) {
+                    return accel_done(p, cal, out);
+                }
             }
+            /* "# Face z+ done. Left: ..." for a face taken before, else "# Face z+ (2 of 6).
+             * Left: ...": one copy of the common parts */
             term_puts_P(PSTR("# Face "));
-            term_puts_P(calp_face_name_P((uint8_t)face));
-            term_puts_P(PSTR(" ("));
-            term_u32(popcount6(p->u.accel.done));
-            term_puts_P(PSTR(" of 6). Left:"));
+            term_puts_P(name_P);
+            if (again) {
+                term_puts_P(PSTR(" done"));
+            } else {
+                term_puts_P(PSTR(" ("));
+                term_u32(popcount6(p->u.accel.done));
+                term_puts_P(PSTR(" of 6)"));
+            }
+            term_puts_P(PSTR(". Left:"));
             remaining_faces(p->u.accel.done);
             term_eol();
         }
     }
     if (now_ms - p->start_ms >= CALP_ACCEL_TIMEOUT_MS) {
-        return fail(p, PSTR("timeout"));
+        return fail(p, S_TIMEOUT);
     }
     return CALP_RUNNING;
 }
@@ -430,9 +540,9 @@ NOINLINE void calp_feed_mag(calp_t *p, const int16_t counts[3])
         return;
     }
     PROFILE_MARK(PROFILE_MAG_ADD);
-    (void)mag_fit_add(&p->u.mag.fit, counts);
+    (void)mag_fit_add(&p->u.mag.area.fit, counts);
     PROFILE_MARK(PROFILE_MAG_ADD | PROFILE_END);
-    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
+    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.area.fit);
     const uint8_t tens = (uint8_t)(cov / 10u);
     if (tens > p->u.mag.reported) {
         p->u.mag.reported = tens;
@@ -443,16 +553,24 @@ NOINLINE void calp_feed_mag(calp_t *p, const int16_t counts[3])
     }
 }
 
-/* Units per count and the AK8963-to-body axes: body = (y, -x, z) (HARDWARE.md 3.4). */
+/* Units per count and the AK8963-to-body axes, body = (y, -x, z) (HARDWARE.md 3.4), from the
+ * conversion of the samples itself: a count of 1 on each axis gives each axis' uT per count
+ * ((1 (ASA + 128)) k is (ASA + 128) k exactly) with the body's signs. Written over the identity
+ * that mag_fit_solve_begin() puts in res.w without a frame: where the frame waits for the frame
+ * change (mag_fit.h), so neither a 3 x 3 copy on the stack nor its copy into the solver. */
 static void mag_frame(const uint8_t asa[3], float t[3][3])
 {
+    int16_t one[3];
     float d[3];
     for (uint8_t i = 0u; i < 3u; i++) {
-        d[i] = ((float)asa[i] + 128.0f) * (4912.0f / 32760.0f / 256.0f);
+        one[i] = 1;   /* a loop: an initialised array would be copied from a constant in RAM */
     }
-    memset(t, 0, 9u * sizeof(float));
-    t[0][1] = d[1];
-    t[1][0] = -d[0];
+    imu_mag_body_ut(one, asa, d);
+    OPAQUE(t);
+    t[0][0] = 0.0f;
+    t[1][1] = 0.0f;
+    t[0][1] = d[0];
+    t[1][0] = d[1];
     t[2][2] = d[2];
 }
 
@@ -461,7 +579,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
 {
     /* the solve ran in the body frame and uT (mag_poll's cfg.frame): on OK the figures are the
      * result */
-    const mag_fit_result_t *body = mag_fit_solve_figures(&p->u.mag.sv);
+    const mag_fit_result_t *body = mag_fit_solve_figures(&p->u.mag.area.solve.sv);
     const mag_fit_result_t *fig = body;
     if (st != MAG_FIT_OK) {
         term_puts_P(PSTR("# Fit refused: "));
@@ -472,13 +590,13 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
         term_puts_P(PSTR(", residual % "));
         term_fixed(fig->residual_pct, 2u);
         term_eol();
-        return fail(p, st == MAG_FIT_ERR_COVERAGE ? PSTR("coverage") : PSTR("fit"));
+        return fail(p, st == MAG_FIT_ERR_COVERAGE ? S_COVERAGE : S_FIT);
     }
     *out = *cal;
     /* centre, w, field lie in the same order in both (checked below at compile time) */
     memcpy(out->mag_offset_ut, body->centre, MAG_FLOATS * sizeof(float));
     out->flags |= CALIB_HAS_MAG;
-    event(CALP_MAG, PSTR("done offset="));
+    event(CALP_MAG, S_DONE_OFFSET);
     vec(body->centre, 3u, 2u);
     term_puts_P(PSTR(" field="));
     term_fixed(body->field, 2u);
@@ -486,7 +604,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
     term_fixed(body->residual_pct, 2u);
     term_puts_P(PSTR(" coverage="));
     term_u32(body->coverage_pct);
-    term_puts_P(PSTR(" samples="));
+    term_puts_P(S_SAMPLES);
     term_u32(body->n);
     term_eol();
     return finish(p);
@@ -499,33 +617,32 @@ static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t 
 {
     if (p->u.mag.solving) {
         PROFILE_MARK(PROFILE_MAG_SOLVE);
-        const mag_fit_status_t st = mag_fit_solve_step(&p->u.mag.sv);
+        const mag_fit_status_t st = mag_fit_solve_step(&p->u.mag.area.solve.sv);
         PROFILE_MARK(PROFILE_MAG_SOLVE | PROFILE_END);
         return (st == MAG_FIT_BUSY) ? CALP_RUNNING : mag_result(p, st, cal, out);
     }
-    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.fit);
+    const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.area.fit);
     mag_fit_config_t cfg;
     mag_fit_config_default(&cfg);
-    if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.fit) >= cfg.min_samples) {
+    if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.area.fit) >= cfg.min_samples) {
         /* the solve gives the result in the body frame and uT directly, so the field gate
          * (15..100 uT) applies as it is: field_scale stays 1 */
-        float t[3][3];
-        mag_frame(p->asa, t);
-        cfg.frame = (const float(*)[3])t;
         p->u.mag.solving = true;
-        mag_fit_solve_begin(&p->u.mag.sv, &p->u.mag.fit, &cfg);
+        mag_fit_solver_t *sv = &p->u.mag.area.solve.sv;
+        mag_fit_solve_begin(sv, &p->u.mag.area.fit, &cfg);
+        mag_frame(p->asa, sv->res.w);
         return CALP_RUNNING;
     }
     if (now_ms - p->start_ms >= CALP_MAG_TIMEOUT_MS) {
-        if (mag_fit_count(&p->u.mag.fit) == 0u) {
+        if (mag_fit_count(&p->u.mag.area.fit) == 0u) {
             say_P(PSTR("No mag data"));
-            return fail(p, PSTR("timeout"));
+            return fail(p, S_TIMEOUT);
         }
         term_puts_P(PSTR("# Only "));
         term_u32(cov);
         term_puts_P(PSTR(" % covered"));
         term_eol();
-        return fail(p, PSTR("coverage"));
+        return fail(p, S_COVERAGE);
     }
     return CALP_RUNNING;
 }

@@ -24,7 +24,7 @@ typedef cal_store_buf_t record_buf_t;
 typedef char calib_floats_first[(offsetof(calib_t, flags) == 4u * N_VALUES &&
                                   offsetof(calib_t, accel_offset_mps2) == 0u) ? 1 : -1];
 
-void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN])
+NOINLINE void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN])
 {
     rec[0] = MAGIC0;
     rec[1] = MAGIC1;

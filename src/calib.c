@@ -6,6 +6,7 @@
 #include "calib.h"
 #include "mag_fit.h"
 #include "pgm.h"
+#include "status.h"
 
 void calib_identity(calib_t *c)
 {
@@ -48,31 +49,55 @@ void calib_apply_mag(const calib_t *c, float v[3])
 
 /* Plausible range of each stored float, in record order (cal_store.c): a value outside is no
  * calibration a real sensor can need. A matrix row by row: diagonal 0.5..2, off-diagonal
- * below 0.5 (the runs between two diagonal entries). */
-#define RANGE_MATRIX { 1u, 5, 20 }, { 3u, -5, 5 }, { 1u, 5, 20 }, { 3u, -5, 5 }, { 1u, 5, 20 }
+ * below 0.5 (the runs between two diagonal entries). Every limit is a float whose low 16 bits
+ * are zero: the table holds the upper half of its bits (F_*), and the test compares the bits as
+ * integers (key() below), exactly as the float comparisons lo <= v <= hi do. */
+#define F_0     0x0000u   /* 0 */
+#define F_HALF  0x3F00u   /* 0.5 */
+#define F_2     0x4000u   /* 2 */
+#define F_5     0x40A0u   /* 5 */
+#define F_50    0x4248u   /* 50 */
+#define F_180   0x4334u   /* 180 */
+#define F_200   0x4348u   /* 200 */
+#define F_1000  0x447Au   /* 1000 */
+#define F_NEG   0x8000u   /* the sign bit */
+#define RANGE_MATRIX { 1u, F_HALF, F_2 }, { 3u, F_NEG | F_HALF, F_HALF }, { 1u, F_HALF, F_2 }, \
+                     { 3u, F_NEG | F_HALF, F_HALF }, { 1u, F_HALF, F_2 }
 static const struct {
     uint8_t count;
-    int16_t lo;   /* in units of 1/10 */
-    int16_t hi;
+    uint16_t lo;  /* the float's bits >> 16 */
+    uint16_t hi;
 } RANGES[] PROGMEM = {
-    { 3u, -50, 50 },          /* accel offset, m/s^2 */
-    RANGE_MATRIX,             /* accel matrix */
-    { 3u, -500, 500 },        /* gyro bias, deg/s */
-    { 3u, -10000, 10000 },    /* hard iron, uT */
-    RANGE_MATRIX,             /* soft iron */
-    { 1u, 0, 2000 },          /* field strength, uT */
-    { 1u, -1800, 1800 },      /* declination, deg */
+    { 3u, F_NEG | F_5, F_5 },       /* accel offset, m/s^2 */
+    RANGE_MATRIX,                   /* accel matrix */
+    { 3u, F_NEG | F_50, F_50 },     /* gyro bias, deg/s */
+    { 3u, F_NEG | F_1000, F_1000 }, /* hard iron, uT */
+    RANGE_MATRIX,                   /* soft iron */
+    { 1u, F_NEG | F_0, F_200 },     /* field strength, uT (from -0) */
+    { 1u, F_NEG | F_180, F_180 },   /* declination, deg */
 };
+
+/* The bits of a float as an unsigned integer that orders as the float does: the sign bit flipped
+ * for a positive float, every bit for a negative one (-0 lies just below +0: the range of the
+ * field strength starts at -0). A NaN lies beyond the infinities: outside every finite range,
+ * as the float comparisons have it. */
+static NOINLINE uint32_t key(uint32_t bits)
+{
+    return ((bits & 0x80000000uL) != 0u) ? ~bits : (bits ^ 0x80000000uL);
+}
 
 bool calib_is_plausible(const calib_t *c)
 {
     /* the floats lead calib_t in record order (checked at compile time in cal_store.c) */
     const float *v = c->accel_offset_mps2;
     for (uint8_t r = 0u; r < (uint8_t)(sizeof RANGES / sizeof RANGES[0]); r++) {
-        const float lo = (float)(int16_t)PGM_READ_U16(&RANGES[r].lo) * 0.1f;
-        const float hi = (float)(int16_t)PGM_READ_U16(&RANGES[r].hi) * 0.1f;
+        const uint32_t lo = key((uint32_t)PGM_READ_U16(&RANGES[r].lo) << 16);
+        const uint32_t hi = key((uint32_t)PGM_READ_U16(&RANGES[r].hi) << 16);
         for (uint8_t i = PGM_READ_U8(&RANGES[r].count); i != 0u; i--, v++) {
-            if (!(*v >= lo && *v <= hi)) {
+            uint32_t bits;
+            memcpy(&bits, v, sizeof bits);
+            const uint32_t k = key(bits);
+            if (k < lo || k > hi) {
                 return false;  /* NaN fails here too */
             }
         }

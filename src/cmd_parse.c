@@ -80,12 +80,13 @@ bool cmd_parse_float(const char *s, float lo, float hi, float *out)
             point = true;
             continue;
         }
-        if (*s < '0' || *s > '9') {
+        const uint8_t d = (uint8_t)(*s - '0');
+        if (d > 9u) {
             return false;  /* exponents, hex, inf, nan, junk: not an argument of ours */
         }
         digits++;
         if (mant < 100000000) {
-            mant = mant * 10 + (int32_t)(*s - '0');
+            mant = mant * 10 + (int32_t)d;
             exp10 = (int8_t)(exp10 - (point ? 1 : 0));
         } else if (!point) {
             if (exp10 >= 30) {
@@ -97,12 +98,11 @@ bool cmd_parse_float(const char *s, float lo, float hi, float *out)
     if (digits == 0u) {
         return false;
     }
+    /* one loop for both directions: the same multiplications, in the same order */
     float v = (float)mant;
-    for (; exp10 > 0; exp10--) {
-        v *= 10.0f;
-    }
-    for (; exp10 < 0; exp10++) {
-        v *= 0.1f;
+    const float step = (exp10 > 0) ? 10.0f : 0.1f;
+    for (uint8_t n = (uint8_t)((exp10 > 0) ? exp10 : -exp10); n != 0u; n--) {
+        v *= step;
     }
     if (neg) {
         v = -v;

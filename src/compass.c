@@ -11,6 +11,8 @@
 
 #include <stdbool.h>
 
+#include "status.h"
+
 /* round(255 * sin(3 deg * i)), i = 0..30. 3-degree steps taken to the nearest entry put a
  * point of the longest radius (22 px) within 22 * sin(1.5 deg) = 0.6 px of where it belongs,
  * less than the half pixel of rounding the screen adds anyway; 255 (not 127) as full scale
@@ -44,20 +46,9 @@ static int16_t polar(uint16_t a_d10, uint8_t r)
     return neg ? (int16_t)-m : m;
 }
 
-/* Screen column and row of the point at angle a (tenths, >= 0) and radius r. */
-static int16_t rose_x(uint16_t a_d10, uint8_t r)
-{
-    return (int16_t)(COMPASS_CX + polar(a_d10, r));
-}
-
-static int16_t rose_y(uint16_t a_d10, uint8_t r)
-{
-    return (int16_t)(COMPASS_CY - polar((uint16_t)(a_d10 + QUARTER_D10), r));
-}
-
 /* Decimal digits of m written backwards, ending just before p, at least min_digits of them
  * (zero-padded); returns the first character. Building from the end needs no length pass. */
-static char *digits_before(char *p, uint16_t m, uint8_t min_digits)
+static NOINLINE char *digits_before(char *p, uint16_t m, uint8_t min_digits)
 {
     do {
         *--p = (char)('0' + m % 10u);
@@ -76,7 +67,8 @@ static char *digits_before(char *p, uint16_t m, uint8_t min_digits)
 static void angle_line(gfx_page_t *pg, int16_t y, const char *label_P, int16_t v)
 {
     char buf[9];            /* "-3276.8" GFX_STR_DEGREE and the NUL */
-    char *p = &buf[sizeof buf - 1u];
+    char *const end = &buf[sizeof buf - 1u];
+    char *p = end;
     *p = '\0';
     *--p = (char)GFX_CHAR_DEGREE;
     const uint16_t m = (v < 0) ? (uint16_t)(0u - (uint16_t)v) : (uint16_t)v;
@@ -87,7 +79,7 @@ static void angle_line(gfx_page_t *pg, int16_t y, const char *label_P, int16_t v
         *--p = '-';
     }
     gfx_text_P(pg, COMPASS_PANEL_X, y, label_P, 1u);
-    gfx_text(pg, (int16_t)(GFX_WIDTH - gfx_text_width(p, 1u)), y, p, 1u);
+    gfx_text(pg, (int16_t)(GFX_WIDTH - GFX_FONT_ADVANCE * (end - p)), y, p, 1u);
 }
 
 static void status_marks(gfx_page_t *pg, uint8_t flags)
@@ -106,21 +98,27 @@ static void status_marks(gfx_page_t *pg, uint8_t flags)
 }
 
 /* The card: N/E/S/W upright at their turned positions, and a needle from the centre to north.
- * north_d10 is the screen angle of north, -heading taken into 0..3599. */
+ * north_d10 is the screen angle of north, -heading taken into 0..3599. A point at angle a is
+ * (r sin a, -r cos a) from the centre; the next letter, a quarter turn on, is that offset
+ * turned: (r cos a, r sin a), as polar() is exactly odd (polar(a + 180 deg) = -polar(a)). */
 static void card(gfx_page_t *pg, uint16_t north_d10)
 {
-    static const char LETTERS[4] PROGMEM = { 'N', 'E', 'S', 'W' };
+    static const char LETTERS[] PROGMEM = "NESW";
     char s[2];
     s[1] = '\0';
-    uint16_t a = north_d10;
-    for (uint8_t k = 0u; k < 4u; k++, a = (uint16_t)(a + QUARTER_D10)) {
+    int16_t dx = polar(north_d10, COMPASS_LETTER_R);
+    int16_t dy = (int16_t)-polar((uint16_t)(north_d10 + QUARTER_D10), COMPASS_LETTER_R);
+    for (uint8_t k = 0u; k < 4u; k++) {
         s[0] = (char)PGM_READ_U8(&LETTERS[k]);
         /* glyph cell centred on the point: 5 x 7 cell, so 2 columns left and 3 rows up */
-        gfx_text(pg, (int16_t)(rose_x(a, COMPASS_LETTER_R) - 2),
-                 (int16_t)(rose_y(a, COMPASS_LETTER_R) - 3), s, 1u);
+        gfx_text(pg, (int16_t)(COMPASS_CX - 2 + dx), (int16_t)(COMPASS_CY - 3 + dy), s, 1u);
+        const int16_t t = dx;
+        dx = (int16_t)-dy;
+        dy = t;
     }
-    gfx_line(pg, COMPASS_CX, COMPASS_CY, rose_x(north_d10, COMPASS_NEEDLE_R),
-             rose_y(north_d10, COMPASS_NEEDLE_R), true);
+    gfx_line(pg, COMPASS_CX, COMPASS_CY, (int16_t)(COMPASS_CX + polar(north_d10, COMPASS_NEEDLE_R)),
+             (int16_t)(COMPASS_CY - polar((uint16_t)(north_d10 + QUARTER_D10), COMPASS_NEEDLE_R)),
+             true);
     gfx_fill_circle(pg, COMPASS_CX, COMPASS_CY, 2, true);
 }
 

@@ -30,6 +30,9 @@
 #include <math.h>
 #include <stddef.h>
 
+#include <string.h>
+
+#include "fvm.h"
 #include "pgm.h"
 #include "sensor_angles.h"
 #include "status.h"
@@ -42,44 +45,423 @@
 #define BIAS_MAX_RADPS 0.35f    /* 20 deg/s: the MPU9250 ZRO tolerance is +-5 deg/s */
 #define MAG_REF_TAU_S 0.25f     /* low-pass of the magnetic reference while it is learned */
 
-const fusion_settings_t fusion_settings_default = {
-    .kp_acc = 0.5f,
-    .kp_mag = 0.1f,
-    .ki = 0.2f,
-    .kp_start = 10.0f,
-    .start_s = 1.5f,
-    .gravity_mps2 = 9.80665f,
-    .acc_reject_mps2 = 0.98f,
-    .acc_reject_deg = 8.0f,
-    .mag_reject_ut = 8.0f,
-    .reject_hold_s = 0.1f,
-    .recovery_s = 10.0f,
-    .still_dps = 5.0f,
-    .still_s = 0.5f,
-    .declination_deg = 0.0f,
-};
 
-static bool is_finite(float x)
+/* The bits of a float: for x >= 0 (and +NaN, +inf) their order as integers is that of the
+ * values, so a comparison of two floats whose signs are known costs an integer compare instead
+ * of a float call; a NaN or inf has larger bits (with the sign cleared) than any finite value. */
+static uint32_t fbits(float x)
 {
-    return (x == x) && (x <= 3.0e38f) && (x >= -3.0e38f);
+    uint32_t u;
+    memcpy(&u, &x, sizeof u);
+    return u;
 }
 
-static float absf(float x)
-{
-    return (x < 0.0f) ? -x : x;
-}
+#define ABS_BITS(u) ((u) & 0x7FFFFFFFul)
+#define FINITE_ABS_BITS 0x7F800000ul   /* ABS_BITS(x) < this: x is finite */
 
+/* v != NULL and |v[i]| <= max for each (so finite), max finite */
 static bool vec_is_valid(const float *v, float max)
 {
     if (v == NULL) {
         return false;
     }
+    const uint32_t m = fbits(max);
     for (uint8_t i = 0u; i < 3u; i++) {
-        if (!is_finite(v[i]) || absf(v[i]) > max) {
+        if (ABS_BITS(fbits(*v++)) > m) {
             return false;
         }
     }
     return true;
+}
+
+/* fusion_reset() clears the floats from q to mag_ref_h as one run (C99 has no static assert:
+ * a negative array size fails the build if the layout changes) */
+typedef char fusion_reset_check[(offsetof(fusion_t, g_lo2) - offsetof(fusion_t, q) ==
+                                 18u * sizeof(float)) ? 1 : -1];
+
+void fusion_reset(fusion_t *f)
+{
+    float *p = f->q;
+    /* q, fb_half, bias_fb and the times and references: one float run, then the flags */
+    for (uint8_t i = 0u; i < 18u; i++) {
+        *p++ = 0.0f;
+    }
+    f->q[0] = 1.0f;
+    f->flags = 0u;
+}
+
+/* The thresholds the programs compare with, worked out by the compiler (constant expressions:
+ * no code); sin(FUSION_ACC_REJECT_DEG) is the one value C cannot fold, written out here and
+ * checked by test_fusion.c against sin(). */
+#define FUSION_SIN_ACC_REJECT 0.139173101f   /* sin(8 deg) */
+#define ACC_LO (FUSION_GRAVITY_MPS2 - FUSION_ACC_REJECT_MPS2)
+#define ACC_HI (FUSION_GRAVITY_MPS2 + FUSION_ACC_REJECT_MPS2)
+#define STILL_W (FUSION_STILL_DPS * RAD_PER_DEG)
+static const float LIMITS[5] PROGMEM = {
+    ACC_LO * ACC_LO, ACC_HI * ACC_HI,
+    0.25f * FUSION_SIN_ACC_REJECT * FUSION_SIN_ACC_REJECT,   /* vs |unit x half|^2 */
+    STILL_W * STILL_W, FUSION_MAG_REJECT_UT
+};
+typedef char fusion_limits_check[(offsetof(fusion_t, mag_reject_ut) - offsetof(fusion_t, g_lo2) ==
+                                  4u * sizeof(float)) ? 1 : -1];
+
+void fusion_init(fusion_t *f)
+{
+    memcpy_P(&f->g_lo2, LIMITS, sizeof LIMITS);
+    fusion_reset(f);
+}
+
+/*
+ * The arithmetic runs on the float stack machine (fvm.h): one byte per operand or operator in
+ * flash instead of a call of about 28 bytes. Register names: the fusion_t floats are bank a
+ * (their index is their offset / 4), the scratch of one call is bank b.
+ */
+#define FR(m) ((uint8_t)(offsetof(fusion_t, m) / sizeof(float)))
+enum {
+    Q0 = FR(q[0]), Q1 = FR(q[1]), Q2 = FR(q[2]), Q3 = FR(q[3]),
+    FB0 = FR(fb_half[0]), FB1 = FR(fb_half[1]), FB2 = FR(fb_half[2]),
+    B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]), TIME = FR(time_s),
+    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h), GLO2 = FR(g_lo2), GHI2 = FR(g_hi2),
+    TILT2 = FR(tilt_sin2),
+    STILL2 = FR(still2), MAG_REJ = FR(mag_reject_ut)
+};
+/* The scratch of fusion_correct() and fusion_euler(), bank b: its first floats are constants
+ * copied from SCRATCH0, then the inputs and the intermediate vectors. */
+enum {
+    C_BMAX = FVM_SPLIT,        /* BIAS_MAX_RADPS */
+    AX, AY, AZ,                /* acceleration, then the measured down, unit */
+    MX, MY, MZ,                /* field, uT */
+    WX, WY, WZ,                /* rate, deg/s, then rad/s with the bias removed */
+    HX, HY, HZ,                /* a row of R, halved: down (or north) */
+    EAX, EAY, EAZ,             /* tilt error */
+    EMX, EMY, EMZ,             /* heading error */
+    T0, T1, T2,                /* measured east (mag), then east, halved; temporaries */
+    S0                         /* a scalar from C */
+};
+/* the gains of feedback(), set by C into the temporaries */
+#define KA T0
+#define KM T1
+#define KI2 T2
+#define HALF S0
+#define DT_START AX   /* free by then */
+/* q must be first: the quaternion programs also run on a bare q[4] */
+typedef char fusion_scratch_check[(S0 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
+                                   FR(q[0]) == 0) ? 1 : -1];
+#define SCRATCH_N (S0 + 1 - FVM_SPLIT)
+
+/* The quaternion programs run on a bare q[4] (bank a) with scratch of their own, numbered from
+ * the start of bank b so that their callers' arrays are small (they sit on deep stack paths:
+ * the gyro-only integration, the records, the compass). */
+enum {
+    QN = FVM_SPLIT,            /* quat_normalise: |q|^2, then the scale */
+    QD0 = FVM_SPLIT, QD1, QD2, /* quat_euler: minus the down row (a specific force) */
+    QN0, QN1, QN2,             /* ... the north row */
+    QE0, QE1, QE2,             /* ... the east row */
+    QC0 = FVM_SPLIT, QC1, QC2, /* quat_from_euler: cosines of the half angles */
+    QS0, QS1, QS2,             /* ... sines */
+    QCC, QSS, QCS, QSC         /* ... their products */
+};
+#define QNORM_N 1u
+#define QEULER_N (QE2 + 1u - FVM_SPLIT)
+#define QFROM_N (QSC + 1u - FVM_SPLIT)
+
+/* o = u x v, o distinct from u and v: fvm code, 24 bytes, written out where it is needed */
+#define CROSS(u0, u1, u2, v0, v1, v2, o0, o1, o2)                             \
+    u1, v2, FVM_MUL, u2, v1, FVM_MUL, FVM_SUB, FVM_ST(o0),                    \
+    u2, v0, FVM_MUL, u0, v2, FVM_MUL, FVM_SUB, FVM_ST(o1),                    \
+    u0, v1, FVM_MUL, u1, v0, FVM_MUL, FVM_SUB, FVM_ST(o2)
+#define DOT(u0, u1, u2, v0, v1, v2) \
+    u0, v0, FVM_MUL, u1, v1, FVM_MUL, FVM_ADD, u2, v2, FVM_MUL, FVM_ADD
+/* row r of R(body -> NED) halved: entries q_a q_b +- q_c q_d, minus 1/2 on the diagonal */
+#define PROD(a, b, c, d, op) a, b, FVM_MUL, c, d, FVM_MUL, op
+#define ROW_DOWN(o0, o1, o2)                                                         \
+    PROD(Q1, Q3, Q0, Q2, FVM_SUB), FVM_ST(o0), PROD(Q2, Q3, Q0, Q1, FVM_ADD), FVM_ST(o1), \
+    PROD(Q0, Q0, Q3, Q3, FVM_ADD), FVM_K_HALF, FVM_SUB, FVM_ST(o2)
+#define ROW_EAST(o0, o1, o2)                                                         \
+    PROD(Q1, Q2, Q0, Q3, FVM_ADD), FVM_ST(o0), PROD(Q0, Q0, Q2, Q2, FVM_ADD),           \
+    FVM_K_HALF, FVM_SUB, FVM_ST(o1), PROD(Q2, Q3, Q0, Q1, FVM_SUB), FVM_ST(o2)
+#define ROW_NORTH(o0, o1, o2)                                                        \
+    PROD(Q0, Q0, Q1, Q1, FVM_ADD), FVM_K_HALF, FVM_SUB, FVM_ST(o0),                     \
+    PROD(Q1, Q2, Q0, Q3, FVM_SUB), FVM_ST(o1), PROD(Q1, Q3, Q0, Q2, FVM_ADD), FVM_ST(o2)
+#define SCALE3(x, y, z, k)                                                           \
+    x, k, FVM_MUL, FVM_ST(x), y, k, FVM_MUL, FVM_ST(y), z, k, FVM_MUL, FVM_ST(z)
+
+static const float SCRATCH0[1] PROGMEM = { BIAS_MAX_RADPS };
+
+static void scratch_init(float *b)
+{
+    memset(b, 0, SCRATCH_N * sizeof(float));
+    memcpy_P(b, SCRATCH0, sizeof SCRATCH0);
+}
+
+/* |acc|^2 into T1 and S0 */
+static const uint8_t P_ACC_N2[] PROGMEM = {
+    DOT(AX, AY, AZ, AX, AY, AZ), FVM_DUP, FVM_ST(T1), FVM_ST(S0), FVM_END
+};
+/* a = -acc S0 (S0 = 1/|acc|), ea = a x hd; flags: bit 3 |acc|^2 (T1) < g_lo2, bit 2 |acc|^2 >
+ * g_hi2, bit 1 the measured and the estimated down disagree by more than 90 deg, bit 0
+ * |ea|^2 > tilt_sin2 */
+static const uint8_t P_ACC_ERR[] PROGMEM = {
+    GLO2, T1, FVM_GT, T1, GHI2, FVM_GT, S0, FVM_NEG, FVM_ST(S0),
+    SCALE3(AX, AY, AZ, S0), CROSS(AX, AY, AZ, HX, HY, HZ, EAX, EAY, EAZ),
+    FVM_K_0, DOT(AX, AY, AZ, HX, HY, HZ), FVM_GT, DOT(EAX, EAY, EAZ, EAX, EAY, EAZ), TILT2,
+    FVM_GT, FVM_END
+};
+/* measured east T = hd x m; |T|^2 into S0 */
+static const uint8_t P_MAG_EAST[] PROGMEM = {
+    CROSS(HX, HY, HZ, MX, MY, MZ, T0, T1, T2), DOT(T0, T1, T2, T0, T1, T2), FVM_ST(S0), FVM_END
+};
+/* the measured field's vertical (2 hd . m) into MX and horizontal (2 |T|^2 S0 = 2 |T|) into
+ * MY; m is not needed after this */
+static const uint8_t P_MAG_REF[] PROGMEM = {
+    DOT(HX, HY, HZ, MX, MY, MZ), FVM_K_2, FVM_MUL,
+    T0, T0, FVM_MUL, T1, T1, FVM_MUL, FVM_ADD, T2, T2, FVM_MUL, FVM_ADD, S0, FVM_MUL,
+    FVM_K_2, FVM_MUL, FVM_ST(MY), FVM_ST(MX), FVM_END
+};
+/* learned += k (measured - learned), k = min(4 MZ, 1) (MZ is dt while the reference is
+ * learned, 0 after, 1 for the first one: a low-pass of MAG_REF_TAU_S = 1/4 s); then MX, MY =
+ * measured - learned, and the flags say which of them exceeds mag_reject_ut */
+static const uint8_t P_MAG_LEARN[] PROGMEM = {
+    MZ, FVM_K_2, FVM_K_2, FVM_MUL, FVM_MUL, FVM_K_1, FVM_MIN, FVM_ST(MZ),
+    REFV, MX, REFV, FVM_SUB, MZ, FVM_MUL, FVM_ADD, FVM_ST(REFV),
+    REFH, MY, REFH, FVM_SUB, MZ, FVM_MUL, FVM_ADD, FVM_ST(REFH),
+    MX, REFV, FVM_SUB, FVM_DUP, FVM_ST(MX), FVM_ABS, MAG_REJ, FVM_GT,
+    MY, REFH, FVM_SUB, FVM_DUP, FVM_ST(MY), FVM_ABS, MAG_REJ, FVM_GT, FVM_END
+};
+/* the field has changed for good: learn the new one (learned += MX, MY) */
+static const uint8_t P_MAG_RELEARN[] PROGMEM = {
+    REFV, MX, FVM_ADD, FVM_ST(REFV), REFH, MY, FVM_ADD, FVM_ST(REFH), FVM_END
+};
+/* em = (T S0) x (estimated east, halved) */
+static const uint8_t P_MAG_ERR[] PROGMEM = {
+    SCALE3(T0, T1, T2, S0), ROW_EAST(MX, MY, MZ), CROSS(T0, T1, T2, MX, MY, MZ, EMX, EMY, EMZ),
+    FVM_END
+};
+/* w = rate in rad/s + bias feedback; flag: |w| below the stillness threshold */
+static const uint8_t P_STILL[] PROGMEM = {
+    WX, FVM_K_RAD, FVM_MUL, B0, FVM_ADD, FVM_ST(WX),
+    WY, FVM_K_RAD, FVM_MUL, B1, FVM_ADD, FVM_ST(WY),
+    WZ, FVM_K_RAD, FVM_MUL, B2, FVM_ADD, FVM_ST(WZ),
+    STILL2, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
+    FVM_END
+};
+/* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half; time_s += DT_START (KA KM
+ * from C; KI2 = dt or 0, times 2 FUSION_KI = 2/5 here; HALF = sample_dt, halved here) */
+#define FEEDBACK_AXIS(b, ea, em, fb)                                                        \
+    b, KI2, ea, em, FVM_ADD, FVM_MUL, FVM_ADD, C_BMAX, FVM_MIN, C_BMAX, FVM_NEG, FVM_MAX,   \
+    FVM_DUP, FVM_ST(b), KA, ea, FVM_MUL, FVM_ADD, KM, em, FVM_MUL, FVM_ADD, HALF, FVM_MUL, \
+    FVM_ST(fb)
+static const uint8_t P_FEEDBACK[] PROGMEM = {
+    KI2, FVM_K_2, FVM_K_2, FVM_K_2, FVM_MUL, FVM_K_1, FVM_ADD, FVM_DIV, FVM_MUL, FVM_ST(KI2),
+    HALF, FVM_K_HALF, FVM_MUL, FVM_ST(HALF),
+    FEEDBACK_AXIS(B0, EAX, EMX, FB0), FEEDBACK_AXIS(B1, EAY, EMY, FB1),
+    FEEDBACK_AXIS(B2, EAZ, EMZ, FB2), TIME, DT_START, FVM_ADD, FVM_ST(TIME), FVM_END
+};
+/* the estimated down halved into H */
+static const uint8_t P_DOWN[] PROGMEM = { ROW_DOWN(HX, HY, HZ), FVM_END };
+/* |q|^2 into S0 */
+static const uint8_t P_NORM2[] PROGMEM = {
+    DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_ST(QN), FVM_END
+};
+/* the scale of q from S0 = |q|^2: near 1 a Newton step of 1/sqrt from 1 (error
+ * 3/8 (n2 - 1)^2), else 1/sqrt(n2) */
+static const uint8_t P_SC_NEAR[] PROGMEM = {
+    FVM_K_1, FVM_K_HALF, FVM_ADD, FVM_K_HALF, QN, FVM_MUL, FVM_SUB, FVM_ST(QN), FVM_END
+};
+static const uint8_t P_SC_FAR[] PROGMEM = { FVM_K_1, QN, FVM_SQRT, FVM_DIV, FVM_ST(QN), FVM_END };
+/* q *= S0 */
+static const uint8_t P_QSCALE[] PROGMEM = { SCALE3(Q1, Q2, Q3, QN), Q0, QN, FVM_MUL,
+                                            FVM_ST(Q0), FVM_END };
+/* the ZYX quaternion from the cosines (AX AY AZ) and sines (MX MY MZ) of the half angles */
+static const uint8_t P_FROM_EULER[] PROGMEM = {
+    QC1, QC2, FVM_MUL, FVM_ST(QCC),   /* cc */
+    QS1, QS2, FVM_MUL, FVM_ST(QSS),   /* ss */
+    QC1, QS2, FVM_MUL, FVM_ST(QCS),   /* cs */
+    QS1, QC2, FVM_MUL, FVM_ST(QSC),   /* sc */
+    QC0, QCC, FVM_MUL, QS0, QSS, FVM_MUL, FVM_ADD, FVM_ST(Q0),
+    QS0, QCC, FVM_MUL, QC0, QSS, FVM_MUL, FVM_SUB, FVM_ST(Q1),
+    QC0, QSC, FVM_MUL, QS0, QCS, FVM_MUL, FVM_ADD, FVM_ST(Q2),
+    QC0, QCS, FVM_MUL, QS0, QSC, FVM_MUL, FVM_SUB, FVM_ST(Q3), FVM_END
+};
+/* minus the estimated down into A (a specific force), the north row into H, east into T */
+static const uint8_t P_EULER[] PROGMEM = {
+    ROW_DOWN(QD0, QD1, QD2), QD0, FVM_NEG, FVM_ST(QD0), QD1, FVM_NEG, FVM_ST(QD1), QD2, FVM_NEG,
+    FVM_ST(QD2), ROW_NORTH(QN0, QN1, QN2), ROW_EAST(QE0, QE1, QE2), FVM_END
+};
+
+static uint8_t run(const uint8_t *prog, fusion_t *f, float *b)
+{
+    return fvm_run(prog, (float *)(void *)f, b);
+}
+
+/* The ZYX quaternion of roll, pitch, yaw (degrees): the products of the half angles' cosines
+ * and sines. */
+void quat_from_euler(float q[4], const float e_deg[3])
+{
+    float b[QFROM_N];
+    float *c = &b[QC0 - FVM_SPLIT];
+    float *s = &b[QS0 - FVM_SPLIT];
+    for (uint8_t i = 0u; i < 3u; i++) {
+        const float h = e_deg[i] * (0.5f * RAD_PER_DEG);
+        *c++ = (float)cosf(h);
+        *s++ = (float)sinf(h);
+    }
+    (void)fvm_run(P_FROM_EULER, q, b);
+}
+
+/*
+ * Attitude straight from one sample: roll and pitch from the accelerometer (paper eqs. 6-7),
+ * yaw from the tilt-compensated compass (eqs. 13-14; 0 without a field), then the ZYX
+ * quaternion of those angles. The same estimators as the sensors record, and no new code.
+ */
+static void init_from_sample(fusion_t *f, float *b, bool mag)
+{
+    float e[3];
+    angles_accel_roll_pitch(&b[AX - FVM_SPLIT], &e[0], &e[1]);
+    e[2] = mag ? angles_mag_heading(&b[MX - FVM_SPLIT], e[0], e[1]) : 0.0f;
+    quat_from_euler(f->q, e);
+    f->flags |= FUSION_FLAG_INIT;
+}
+
+/*
+ * Rejection bookkeeping shared by both aiding sensors. A bad sample holds the rejection for
+ * reject_hold_s; rejected time accumulates (x-io Fusion's recovery trigger: +1 per rejected
+ * second, -1/9 per accepted second, so it only fires when > 90 % of samples are rejected).
+ * When it passes recovery_s the sensor is trusted again for a recovery window of the same
+ * length, during which nothing is rejected. Returns GATE_USED when the sample is to be used,
+ * with GATE_RECOVERED when the recovery starts now. hold points at acc_hold_t or mag_hold_t; the
+ * accumulated time (acc_bad_t, mag_bad_t) follows: the programs run on them as bank a.
+ */
+static const float GATE_K[3] PROGMEM = { FUSION_REJECT_HOLD_S, FUSION_RECOVERY_S, 1.0f / 9.0f };
+/* the registers of the gate programs: a = hold (then the rejected time), b = GATE_K, dt */
+enum { G_HOLD = 0, G_BAD_T = 1, G_HOLD_S = FVM_SPLIT, G_RECOVERY_S, G_NINTH, G_DT };
+/* recovering: rejected time -= dt (not below 0), hold = 0; flag: the time is still > 0 */
+static const uint8_t P_GATE_RECOVERING[] PROGMEM = {
+    G_BAD_T, G_DT, FVM_SUB, FVM_K_0, FVM_MAX, FVM_DUP, FVM_ST(G_BAD_T), FVM_K_0, FVM_GT,
+    FVM_K_0, FVM_ST(G_HOLD), FVM_END
+};
+/* a bad sample: hold = hold time, rejected time += dt; a good one: hold -= dt, rejected time
+ * -= dt / 9 (not below 0). Then the flags: bit 1 rejected time > recovery time, bit 0 hold > 0 */
+#define GATE_FLAGS G_BAD_T, G_RECOVERY_S, FVM_GT, G_HOLD, FVM_K_0, FVM_GT, FVM_END
+static const uint8_t P_GATE_BAD[] PROGMEM = {
+    G_HOLD_S, FVM_ST(G_HOLD), G_BAD_T, G_DT, FVM_ADD, FVM_ST(G_BAD_T), GATE_FLAGS
+};
+static const uint8_t P_GATE_GOOD[] PROGMEM = {
+    G_HOLD, G_DT, FVM_SUB, FVM_ST(G_HOLD),
+    G_BAD_T, G_DT, G_NINTH, FVM_MUL, FVM_SUB, FVM_K_0, FVM_MAX, FVM_ST(G_BAD_T), GATE_FLAGS
+};
+
+#define GATE_USED 1u
+#define GATE_RECOVERED 2u
+
+static NOINLINE uint8_t gate(fusion_t *f, bool bad, float dt, float *hold, uint8_t recover_flag)
+{
+    float g[4];   /* GATE_K, then dt */
+    memcpy_P(g, GATE_K, sizeof GATE_K);
+    g[G_DT - FVM_SPLIT] = dt;
+    if ((f->flags & recover_flag) != 0u) {
+        if (fvm_run(P_GATE_RECOVERING, hold, g) == 0u) {
+            f->flags &= (uint8_t)~recover_flag;
+        }
+        return GATE_USED;
+    }
+    const uint8_t r = fvm_run(bad ? P_GATE_BAD : P_GATE_GOOD, hold, g);
+    if ((r & 2u) != 0u) {
+        f->flags |= recover_flag;
+        *hold = 0.0f;
+        return GATE_USED | GATE_RECOVERED;
+    }
+    return (r == 0u) ? GATE_USED : 0u;
+}
+
+#define FLAG_ACC_RECOVER 0x20u
+#define FLAG_MAG_RECOVER 0x40u
+
+/*
+ * q += q (x) (0, h) as a loop over its twelve products instead of unrolled sums (12 multiplies
+ * and 12 adds were about 650 bytes). Output n is q[n] plus three products q[i] h[j], i running
+ * over the other three components in ascending order (the order of the sums as written out, so
+ * the rounding is the same). The components below n have already been overwritten: they are
+ * read from o, where each is saved when the walk passes it; those above n from q. The table
+ * gives for each product 4 j in bits 2-3, bit 0 when it is subtracted, bit 1 when it is the
+ * first with i > n, bit 4 when it is the last of its output.
+ */
+#define TT(j, above, neg, last) ((uint8_t)(((j) << 2) | ((above) << 1) | (neg) | ((last) << 4)))
+static const uint8_t TURN[12] PROGMEM = {
+    TT(0, 1, 1, 0), TT(1, 0, 1, 0), TT(2, 0, 1, 1),   /* w - x hx - y hy - z hz */
+    TT(0, 0, 0, 0), TT(2, 1, 0, 0), TT(1, 0, 1, 1),   /* x + w hx + y hz - z hy */
+    TT(1, 0, 0, 0), TT(2, 0, 1, 0), TT(0, 1, 0, 1),   /* y + w hy - x hz + z hx */
+    TT(2, 0, 0, 0), TT(1, 0, 0, 0), TT(0, 0, 1, 1)    /* z + w hz + x hy - y hx */
+};
+
+NOINLINE void quat_turn(float q[4], const float h[3])
+{
+    float o[3];
+    const uint8_t *t = TURN;
+    float *out = q;
+    do {
+        float acc = *out;
+        float *qp = o;
+        uint8_t e;
+        do {
+            e = PGM_READ_U8(t);
+            t++;
+            if ((e & 2u) != 0u) {
+                *qp = *out;   /* o[n] = q[n], before it is overwritten */
+                qp = out + 1;
+            }
+            const float *hp = (const float *)(const void *)((const uint8_t *)h + (e & 0x0Cu));
+            float p = *qp++ * *hp;
+            if ((e & 1u) != 0u) {
+                p = -p;
+            }
+            acc += p;
+        } while ((e & 0x10u) == 0u);
+        *out++ = acc;
+    } while (t != TURN + sizeof TURN);
+}
+
+void fusion_predict(fusion_t *f, const float half_angle_rad[3])
+{
+    if ((f->flags & FUSION_FLAG_INIT) == 0u) {
+        return;
+    }
+    float h[3];
+    const float *fb = f->fb_half;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        h[i] = half_angle_rad[i] + fb[i];
+    }
+    quat_turn(f->q, h);
+}
+
+bool quat_normalise(float q[4])
+{
+    float b[QNORM_N];
+    (void)fvm_run(P_NORM2, q, b);
+    /* n2 >= 0 or NaN: its bits order it (fbits); -NaN and -0 fail both tests */
+    const uint32_t n2 = fbits(b[QN - FVM_SPLIT]);
+    const uint8_t *sc;
+    if (n2 > fbits(0.98f) && n2 < fbits(1.02f)) {
+        sc = P_SC_NEAR;
+    } else if (n2 > fbits(1.0e-12f) && n2 < FINITE_ABS_BITS) {
+        sc = P_SC_FAR;
+    } else {
+        return false;
+    }
+    (void)fvm_run(sc, q, b);
+    (void)fvm_run(P_QSCALE, q, b);
+    return true;
+}
+
+/* Normalise q; false (and the filter starts over from the next sample) when it is no longer a
+ * finite rotation, which only non-finite input could cause. */
+static bool normalise_q(fusion_t *f)
+{
+    if (quat_normalise(f->q)) {
+        return true;
+    }
+    fusion_reset(f);
+    return false;
 }
 
 /*
@@ -99,327 +481,108 @@ static float inv_sqrt(float x)
     return u.f;
 }
 
-/* fusion_reset() clears the floats from q to mag_ref_h as one run (C99 has no static assert:
- * a negative array size fails the build if the layout changes) */
-typedef char fusion_reset_check[(offsetof(fusion_t, g_lo2) - offsetof(fusion_t, q) ==
-                                 18u * sizeof(float)) ? 1 : -1];
-
-void fusion_reset(fusion_t *f)
+/* Run prog, which leaves r = |v|^2 (finite, >= 0) in S0; unless r is tiny, S0 = 1/|v|. */
+static NOINLINE bool unit_scale(const uint8_t *prog, fusion_t *f, float *b)
 {
-    float *p = f->q;
-    /* q, fb_half, bias_fb and the times and references: one float run, then the flags */
-    for (uint8_t i = 0u; i < 18u; i++) {
-        *p++ = 0.0f;
-    }
-    f->q[0] = 1.0f;
-    f->flags = 0u;
-}
-
-void fusion_init(fusion_t *f, const fusion_settings_t *settings)
-{
-    f->set = (settings != NULL) ? *settings : fusion_settings_default;
-    float g = f->set.gravity_mps2;
-    float t = f->set.acc_reject_mps2;
-    float lo = (g > t) ? (g - t) : 0.0f;
-    float s = (float)sinf(f->set.acc_reject_deg * RAD_PER_DEG);
-    f->g_lo2 = lo * lo;
-    f->g_hi2 = (g + t) * (g + t);
-    f->tilt_sin2 = 0.25f * s * s;   /* compared with |unit x half| ^ 2 */
-    fusion_reset(f);
-}
-
-/* Size: every float operation is a call with eight argument bytes to load, about 28 bytes of
- * code, so the vector work goes through these few out-of-line helpers (about 12 bytes a call). */
-
-/* cross product o = a x b */
-static NOINLINE void cross(const float a[3], const float b[3], float o[3])
-{
-    o[0] = a[1] * b[2] - a[2] * b[1];
-    o[1] = a[2] * b[0] - a[0] * b[2];
-    o[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-static NOINLINE float dot(const float a[3], const float b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-/* o = v k (o may be v) */
-static NOINLINE void scale3(const float v[3], float k, float o[3])
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        *o++ = *v++ * k;
-    }
-}
-
-/*
- * Row r (0 = north, 1 = east, 2 = down) of R(body -> NED), halved: each entry is
- * q_a q_b +- q_c q_d, minus 1/2 on the diagonal (w^2 + x^2 + y^2 + z^2 = 1).
- * Packed a | b << 2 | c << 4 | d << 6.
- */
-static const uint8_t ROW_IDX[3][3] PROGMEM = {
-    { 0x50u, 0xC9u, 0x8Du },  /* ww + xx, xy - wz, xz + wy */
-    { 0xC9u, 0xA0u, 0x4Eu },  /* xy + wz, ww + yy, yz - wx */
-    { 0x8Du, 0x4Eu, 0xF0u }   /* xz - wy, yz + wx, ww + zz */
-};
-static const uint8_t ROW_NEG[3] PROGMEM = { 0x02u, 0x04u, 0x01u };  /* bit j: minus */
-
-static NOINLINE void half_row(const float q[4], uint8_t r, float o[3])
-{
-    const uint8_t neg = PGM_READ_U8(&ROW_NEG[r]);
-    for (uint8_t j = 0u; j < 3u; j++) {
-        const uint8_t e = PGM_READ_U8(&ROW_IDX[r][j]);
-        const float u = q[e & 3u] * q[(e >> 2) & 3u];
-        const float v = q[(e >> 4) & 3u] * q[e >> 6];
-        float x = ((neg >> j) & 1u) ? u - v : u + v;
-        if (j == r) {
-            x -= 0.5f;
-        }
-        *o++ = x;
-    }
-}
-
-/*
- * Attitude straight from one sample: roll and pitch from the accelerometer (paper eqs. 6-7),
- * yaw from the tilt-compensated compass (eqs. 13-14; 0 without a field), then the ZYX
- * quaternion of those angles. The same estimators as the sensors record, and no new code.
- */
-static void init_from_sample(fusion_t *f, const float acc[3], const float *mag)
-{
-    float e[3];
-    angles_accel_roll_pitch(acc, &e[0], &e[1]);
-    e[2] = (mag != NULL) ? angles_mag_heading(mag, e[0], e[1]) : 0.0f;
-    float c[3];
-    float s[3];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        const float h = e[i] * (0.5f * RAD_PER_DEG);
-        c[i] = (float)cosf(h);
-        s[i] = (float)sinf(h);
-    }
-    const float cc = c[1] * c[2];
-    const float ss = s[1] * s[2];
-    const float cs = c[1] * s[2];
-    const float sc = s[1] * c[2];
-    f->q[0] = c[0] * cc + s[0] * ss;
-    f->q[1] = s[0] * cc - c[0] * ss;
-    f->q[2] = c[0] * sc + s[0] * cs;
-    f->q[3] = c[0] * cs - s[0] * sc;
-    f->flags |= FUSION_FLAG_INIT;
-}
-
-/*
- * Rejection bookkeeping shared by both aiding sensors. A bad sample holds the rejection for
- * reject_hold_s; rejected time accumulates (x-io Fusion's recovery trigger: +1 per rejected
- * second, -1/9 per accepted second, so it only fires when > 90 % of samples are rejected).
- * When it passes recovery_s the sensor is trusted again for a recovery window of the same
- * length, during which nothing is rejected. Returns true when the sample is to be used.
- * hold points at acc_hold_t or mag_hold_t; the accumulated time (acc_bad_t, mag_bad_t) follows.
- */
-static NOINLINE bool gate(const fusion_settings_t *s, bool bad, float dt, float *hold,
-                          uint8_t *flags, uint8_t recover_flag, bool *recovered)
-{
-    float *acc_t = hold + 1;   /* the rejected time follows the hold time in fusion_t */
-    *recovered = false;
-    if ((*flags & recover_flag) != 0u) {
-        *acc_t -= dt;
-        if (*acc_t <= 0.0f) {
-            *acc_t = 0.0f;
-            *flags &= (uint8_t)~recover_flag;
-        }
-        *hold = 0.0f;
-        return true;
-    }
-    if (bad) {
-        *hold = s->reject_hold_s;
-        *acc_t += dt;
-    } else {
-        *hold -= dt;
-        *acc_t -= dt * (1.0f / 9.0f);
-        if (*acc_t < 0.0f) {
-            *acc_t = 0.0f;
-        }
-    }
-    if (*acc_t > s->recovery_s) {
-        *flags |= recover_flag;
-        *recovered = true;
-        *hold = 0.0f;
-        return true;
-    }
-    return !(*hold > 0.0f);
-}
-
-#define FLAG_ACC_RECOVER 0x20u
-#define FLAG_MAG_RECOVER 0x40u
-
-void fusion_predict(fusion_t *f, const float half_angle_rad[3])
-{
-    if ((f->flags & FUSION_FLAG_INIT) == 0u) {
-        return;
-    }
-    const float *fb = f->fb_half;
-    const float x = half_angle_rad[0] + fb[0];
-    const float y = half_angle_rad[1] + fb[1];
-    const float z = half_angle_rad[2] + fb[2];
-    float *q = f->q;
-    const float qw = q[0];
-    const float qx = q[1];
-    const float qy = q[2];
-    const float qz = q[3];
-    /* q += q (x) (0, h) */
-    q[0] = qw - qx * x - qy * y - qz * z;
-    q[1] = qx + qw * x + qy * z - qz * y;
-    q[2] = qy + qw * y - qx * z + qz * x;
-    q[3] = qz + qw * z + qx * y - qy * x;
-}
-
-/* Normalise q; false (and the filter starts over from the next sample) when it is no longer a
- * finite rotation, which only non-finite input could cause. */
-static bool normalise_q(fusion_t *f)
-{
-    float *q = f->q;
-    const float n2 = dot(&q[1], &q[1]) + q[0] * q[0];
-    float sc;
-    if (n2 > 0.98f && n2 < 1.02f) {
-        sc = 1.5f - 0.5f * n2;   /* Newton step of 1/sqrt from 1: error 3/8 (n2 - 1)^2 */
-    } else if (n2 > 1.0e-12f && is_finite(n2)) {
-        sc = 1.0f / (float)sqrtf(n2);
-    } else {
-        fusion_reset(f);
+    float *s0 = &b[S0 - FVM_SPLIT];
+    (void)run(prog, f, b);
+    if (fbits(*s0) <= fbits(1.0e-6f)) {
         return false;
     }
-    for (uint8_t i = 0u; i < 4u; i++) {
-        *q = *q * sc;
-        q++;
-    }
+    *s0 = inv_sqrt(*s0);
     return true;
 }
 
-/* Tilt error ea = (measured down) x (estimated down) / 2 from the accelerometer, zero when the
- * sample is rejected. @return whether it was used; *level: |f| is close to g. */
-static NOINLINE bool acc_error(fusion_t *f, const float acc[3], const float hd[3], bool start,
-                               float dt_s, float ea[3], bool *level)
+/* Tilt error ea (bank b) = (measured down) x (estimated down) / 2 from the accelerometer, left
+ * zero when the sample is rejected. @return whether it was used; *level: |f| is close to g. */
+static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bool *level)
 {
-    const float an2 = dot(acc, acc);
-    bool used = false;
-    bool recovered;
     *level = false;
-    if (an2 > 1.0e-6f) {
-        float a[3];
-        scale3(acc, -inv_sqrt(an2), a);
-        cross(a, hd, ea);
-        *level = an2 >= f->g_lo2 && an2 <= f->g_hi2;
-        const bool bad = !*level || dot(a, hd) < 0.0f || dot(ea, ea) > f->tilt_sin2;
-        used = gate(&f->set, bad && !start, dt_s, &f->acc_hold_t, &f->flags, FLAG_ACC_RECOVER,
-                    &recovered);
+    if (unit_scale(P_ACC_N2, f, b)) {
+        const uint8_t off = run(P_ACC_ERR, f, b);
+        *level = (off & 0x0Cu) == 0u;
+        if ((gate(f, off != 0u && !start, dt_s, &f->acc_hold_t, FLAG_ACC_RECOVER) &
+             GATE_USED) != 0u) {
+            return true;
+        }
     }
-    if (!used) {
-        scale3(ea, 0.0f, ea);
-    }
-    return used;
+    memset(&b[EAX - FVM_SPLIT], 0, 3u * sizeof(float));
+    return false;
 }
 
-/* Heading error em from the magnetometer: measured east x estimated east, both perpendicular
- * to the estimated down, so em lies along it and never tilts the estimate. Zero when the
- * sample is rejected. @return whether it was used. */
-static NOINLINE bool mag_error(fusion_t *f, const float mag[3], const float hd[3], bool start,
-                               float dt_s, float em[3])
+/* Heading error em (bank b) from the magnetometer: measured east x estimated east, both
+ * perpendicular to the estimated down, so em lies along it and never tilts the estimate. Left
+ * zero (as scratch_init() made it) when the sample is rejected. @return whether it was used. */
+static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
 {
-    float m_e[3];
-    bool used = false;
-    cross(hd, mag, m_e);  /* measured east, times |m_horizontal| / 2 */
-    const float eh2 = dot(m_e, m_e);
-    if (eh2 > 1.0e-6f) {
-        const float inv = inv_sqrt(eh2);
-        const float ref[2] = { 2.0f * dot(hd, mag),   /* vertical field (down), uT */
-                               2.0f * eh2 * inv };     /* horizontal field, uT */
-        float *learned = &f->mag_ref_v;                /* mag_ref_v, mag_ref_h */
-        float k = 0.0f;
-        if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
-            k = 1.0f;
-        } else if (start) {
-            k = dt_s * (1.0f / MAG_REF_TAU_S);
-            k = (k > 1.0f) ? 1.0f : k;
-        }
-        f->flags |= FUSION_FLAG_MAG_REF;
-        bool bad = false;
-        for (uint8_t i = 0u; i < 2u; i++) {
-            learned[i] += k * (ref[i] - learned[i]);
-            bad = bad || absf(ref[i] - learned[i]) > f->set.mag_reject_ut;
-        }
-        bool recovered;
-        used = gate(&f->set, bad && !start, dt_s, &f->mag_hold_t, &f->flags, FLAG_MAG_RECOVER,
-                    &recovered);
-        if (recovered) {
-            learned[0] = ref[0];   /* the field has changed for good: learn the new one */
-            learned[1] = ref[1];
-        }
-        if (used) {
-            float he[3];   /* estimated east, halved */
-            half_row(f->q, 1u, he);
-            scale3(m_e, inv, m_e);
-            cross(m_e, he, em);
-        }
+    if (!unit_scale(P_MAG_EAST, f, b)) {      /* measured east, times |m_horizontal| / 2 */
+        return false;
     }
-    if (!used) {
-        scale3(em, 0.0f, em);
+    (void)run(P_MAG_REF, f, b);               /* vertical and horizontal field, uT */
+    float k = 0.0f;                           /* the reference's low-pass: P_MAG_LEARN */
+    if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
+        k = 1.0f;
+    } else if (start) {
+        k = dt_s;
     }
-    return used;
+    f->flags |= FUSION_FLAG_MAG_REF;
+    b[MZ - FVM_SPLIT] = k;
+    const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
+    const uint8_t g = gate(f, bad && !start, dt_s, &f->mag_hold_t, FLAG_MAG_RECOVER);
+    if ((g & GATE_RECOVERED) != 0u) {
+        (void)run(P_MAG_RELEARN, f, b);
+    }
+    if ((g & GATE_USED) == 0u) {
+        return false;
+    }
+    (void)run(P_MAG_ERR, f, b);
+    return true;
 }
 
-/* The feedback the next predictions add: bias integral (while still) plus the gains. */
-static NOINLINE void feedback(fusion_t *f, const float ea[3], const float em[3], bool start,
-                              bool integrate, float dt_s, float sample_dt_s)
+/* the gains of the feedback, times 2 (the errors are halved): start-up, then running */
+static const float GAINS[2][2] PROGMEM = {
+    { 2.0f * FUSION_KP_START, 2.0f * FUSION_KP_START },
+    { 2.0f * FUSION_KP_ACC, 2.0f * FUSION_KP_MAG }
+};
+
+/* v into dst when it is valid (vec_is_valid) */
+static NOINLINE bool take(float *dst, const float *v, float max)
 {
-    const fusion_settings_t *s = &f->set;
-    const float ka = 2.0f * (start ? s->kp_start : s->kp_acc);
-    const float km = 2.0f * (start ? s->kp_start : s->kp_mag);
-    const float ki2 = integrate ? 2.0f * s->ki * dt_s : 0.0f;
-    const float half = 0.5f * sample_dt_s;
-    float *bias = f->bias_fb;
-    float *fb = f->fb_half;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        float b = *bias + ki2 * (ea[i] + em[i]);
-        b = (b > BIAS_MAX_RADPS) ? BIAS_MAX_RADPS : b;
-        b = (b < -BIAS_MAX_RADPS) ? -BIAS_MAX_RADPS : b;
-        *bias++ = b;
-        *fb++ = (b + ka * ea[i] + km * em[i]) * half;
+    if (!vec_is_valid(v, max)) {
+        return false;
     }
+    memcpy(dst, v, 3u * sizeof(float));
+    return true;
 }
 
 void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
                     const float *mag_ut, float dt_s, float sample_dt_s)
 {
-    if (!(dt_s > 0.0f && dt_s <= 1.0f)) {
+    /* dt_s in (0, 1]: its bits in [1, bits(1)] (negatives, -0, NaN and inf are outside) */
+    if (fbits(dt_s) - 1u >= fbits(1.0f)) {
         return;
     }
-    const fusion_settings_t *s = &f->set;
-    const bool acc_ok = vec_is_valid(acc_mps2, ACC_MAX_MPS2);
-    const bool mag_ok = vec_is_valid(mag_ut, MAG_MAX_UT);
+    float b[SCRATCH_N];
+    scratch_init(b);
+    const bool acc_ok = take(&b[AX - FVM_SPLIT], acc_mps2, ACC_MAX_MPS2);
+    const bool mag_ok = take(&b[MX - FVM_SPLIT], mag_ut, MAG_MAX_UT);
+    (void)take(&b[WX - FVM_SPLIT], gyr_dps, GYRO_MAX_DPS);
     if ((f->flags & FUSION_FLAG_INIT) == 0u || !normalise_q(f)) {
         if (acc_ok) {
-            init_from_sample(f, acc_mps2, mag_ok ? mag_ut : NULL);
+            init_from_sample(f, b, mag_ok);
         }
         return;
     }
-    float hd[3];   /* estimated down, halved */
-    half_row(f->q, 2u, hd);
-    const bool start = f->time_s < s->start_s;
-    float ea[3] = { 0.0f, 0.0f, 0.0f };
-    float em[3] = { 0.0f, 0.0f, 0.0f };
+    (void)run(P_DOWN, f, b);   /* the estimated down, halved */
+    /* the times are >= 0 and finite: compared by their bits */
+    const bool start = fbits(f->time_s) < fbits(FUSION_START_S);
     bool level = false;
-    const bool acc_used = acc_ok && acc_error(f, acc_mps2, hd, start, dt_s, ea, &level);
-    const bool mag_used = mag_ok && mag_error(f, mag_ut, hd, start, dt_s, em);
+    const bool acc_used = acc_ok && acc_error(f, b, start, dt_s, &level);
+    const bool mag_used = mag_ok && mag_error(f, b, start, dt_s);
 
     /* bias integral only while still: rate (bias removed) small and |f| close to g */
-    float w[3] = { 0.0f, 0.0f, 0.0f };
-    if (vec_is_valid(gyr_dps, GYRO_MAX_DPS)) {
-        scale3(gyr_dps, RAD_PER_DEG, w);
-    }
-    for (uint8_t i = 0u; i < 3u; i++) {
-        w[i] += f->bias_fb[i];
-    }
-    if (level && dot(w, w) < s->still_dps * s->still_dps * (RAD_PER_DEG * RAD_PER_DEG)) {
-        if (f->still_t < s->still_s) {
+    if (level && run(P_STILL, f, b) != 0u) {
+        if (fbits(f->still_t) < fbits(FUSION_STILL_S)) {
             f->still_t += dt_s;
         }
     } else {
@@ -433,15 +596,18 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     if (mag_ok && !mag_used) {
         fl |= FUSION_FLAG_MAG_REJECTED;
     }
-    const bool integrate = !start && f->still_t >= s->still_s && (acc_used || mag_used);
+    const bool integrate = !start && fbits(f->still_t) >= fbits(FUSION_STILL_S) &&
+                           (acc_used || mag_used);
     if (integrate) {
         fl |= FUSION_FLAG_STILL;
     }
     f->flags = fl;
-    feedback(f, ea, em, start, integrate, dt_s, sample_dt_s);
-    if (start) {
-        f->time_s += dt_s;
-    }
+    /* the feedback the next predictions add: bias integral (while still) plus the gains */
+    memcpy_P(&b[KA - FVM_SPLIT], GAINS[start ? 0 : 1], sizeof GAINS[0]);
+    b[KI2 - FVM_SPLIT] = integrate ? dt_s : 0.0f;   /* P_FEEDBACK: times 2 FUSION_KI */
+    b[HALF - FVM_SPLIT] = sample_dt_s;               /* P_FEEDBACK: halved */
+    b[DT_START - FVM_SPLIT] = start ? dt_s : 0.0f;   /* time_s += this */
+    (void)run(P_FEEDBACK, f, b);
 }
 
 void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
@@ -457,31 +623,36 @@ void fusion_update(fusion_t *f, const float gyr_dps[3], const float acc_mps2[3],
         }
         fusion_predict(f, h);
         if ((f->flags & FUSION_FLAG_INIT) != 0u) {
-            (void)normalise_q(f);   /* a unit q after every step, as callers of one rate expect */
+            (void)normalise_q(f);   /* a unit q after every step, as callers of one rate
+                                       expect */
         }
     }
 }
 
-void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)
+void quat_euler(const float q[4], float e_deg[3])
 {
     /* Roll and pitch are those of the estimated gravity, by the accelerometer's own formulas
      * (specific force = -down); yaw is atan2(R10, R00). Between corrections |q| drifts by less
      * than 1e-3, which scales the rows alike and leaves these ratios alone. */
-    float d[3];
-    float n[3];
-    float e[3];
-    half_row(f->q, 2u, d);
-    half_row(f->q, 1u, e);
-    half_row(f->q, 0u, n);
-    if (!vec_is_valid(d, 1.0f) || !vec_is_valid(e, 1.0f) || !vec_is_valid(n, 1.0f)) {
-        scale3(d, 0.0f, d);   /* cannot happen with clamped inputs: report level, north */
-        n[0] = 1.0f;
-        e[0] = 0.0f;
+    float b[QEULER_N];
+    (void)fvm_run(P_EULER, (float *)(uintptr_t)q, b);   /* P_EULER only reads bank a */
+    float *d = &b[QD0 - FVM_SPLIT];
+    float yaw = (float)atan2f(b[QE0 - FVM_SPLIT], b[QN0 - FVM_SPLIT]);
+    if (!vec_is_valid(d, 1.0f) || !(yaw == yaw)) {
+        memset(d, 0, 3u * sizeof(float));   /* cannot happen with clamped inputs: level, north */
+        yaw = 0.0f;
     }
-    scale3(d, -1.0f, d);
-    angles_accel_roll_pitch(d, roll_deg, pitch_deg);
-    *yaw_deg = angles_wrap360((float)atan2f(e[0], n[0]) * DEG_PER_RAD +
-                              f->set.declination_deg);
+    angles_accel_roll_pitch(d, &e_deg[0], &e_deg[1]);
+    e_deg[2] = angles_wrap360(yaw * DEG_PER_RAD);
+}
+
+void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)
+{
+    float e[3];
+    quat_euler(f->q, e);
+    *roll_deg = e[0];
+    *pitch_deg = e[1];
+    *yaw_deg = e[2];
 }
 
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3])

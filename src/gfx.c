@@ -16,81 +16,99 @@
 #define COORD_MIN (-8192)
 #define COORD_MAX 8191
 
-enum { OP_CLEAR = 0, OP_SET = 1, OP_XOR = 2 };
+/* Out of line and not cloned: with -flto gcc would otherwise inline or specialise the shared
+ * helpers into each caller (see KEEP_PTR in src/cal_proc.c). */
+#if defined(__GNUC__) && !defined(__clang__)
+#define GFX_SHARED __attribute__((noinline, noclone))
+#else
+#define GFX_SHARED
+#endif
+
+/* Operations of area(): bit 0 sets the rows (flips them with bit 1), bit 1 keeps the rest, so
+ * that a bool `on` is OP_SET or OP_CLEAR as it is. */
+enum { OP_CLEAR = 0, OP_SET = 1, OP_XOR = 3 };
 
 static int16_t page_top(const gfx_page_t *pg)
 {
     return (int16_t)((int16_t)pg->page * GFX_PAGE_ROWS);
 }
 
-static bool coord_ok(int16_t v)
+/* All four in COORD_MIN..COORD_MAX: v - COORD_MIN has no bit at or above 2^14. */
+static bool coords_ok(int16_t a, int16_t b, int16_t c, int16_t d)
 {
-    return v >= COORD_MIN && v <= COORD_MAX;
+    const uint16_t off = (uint16_t)-COORD_MIN;
+    return (((uint16_t)((uint16_t)a + off) | (uint16_t)((uint16_t)b + off) |
+             (uint16_t)((uint16_t)c + off) | (uint16_t)((uint16_t)d + off)) & 0xC000u) == 0u;
 }
 
-/* Bits r0..r1-1 of a page byte, 0 <= r0 < r1 <= 8. */
-static uint8_t rows_mask(uint8_t r0, uint8_t r1)
+/* The rows y .. y + h - 1 that lie on this page (and on the screen) as a page byte mask. Every
+ * sum stays inside int16_t: y is compared with the page before h is added to anything. */
+static uint8_t row_mask(const gfx_page_t *pg, int16_t y, int16_t h)
 {
-    return (uint8_t)(((1u << (r1 - r0)) - 1u) << r0);
+    const int16_t top = page_top(pg);
+    if (pg->page >= GFX_PAGES || h <= 0 || y >= top + GFX_PAGE_ROWS || y <= top - h) {
+        return 0u;
+    }
+    int16_t r0 = (int16_t)(y - top);        /* -h < r0 < 8 */
+    if (r0 < 0) {
+        h = (int16_t)(h + r0);
+        r0 = 0;
+    }
+    uint8_t m = 0xFFu;
+    if (h < GFX_PAGE_ROWS - r0) {
+        m = (uint8_t)~(uint8_t)(m << (uint8_t)h);
+    }
+    return (uint8_t)(m << (uint8_t)r0);
 }
 
-/* The common core of spans and rectangles: one row mask, applied to a run of columns. The
- * clipping keeps every sum inside int16_t for any arguments (sizes are positive first). */
-static void area(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int16_t h, uint8_t op)
+/* The common core of spans and rectangles: one row mask applied to w columns from x,
+ * byte = (byte & keep) ^ flip. */
+static void span(gfx_page_t *pg, int16_t x, int16_t w, uint8_t mask, uint8_t op)
 {
-    if (w <= 0 || h <= 0) {
+    if (mask == 0u || w <= 0 || x >= GFX_WIDTH) {
         return;
     }
     if (x < 0) {
         w = (int16_t)(w + x);
+        if (w <= 0) {
+            return;
+        }
         x = 0;
-    }
-    if (y < 0) {
-        h = (int16_t)(h + y);
-        y = 0;
-    }
-    if (w <= 0 || h <= 0 || x >= GFX_WIDTH || y >= GFX_HEIGHT) {
-        return;
     }
     if (w > GFX_WIDTH - x) {
         w = (int16_t)(GFX_WIDTH - x);
     }
-    if (h > GFX_HEIGHT - y) {
-        h = (int16_t)(GFX_HEIGHT - y);
-    }
-    int16_t r0 = (int16_t)(y - page_top(pg));
-    int16_t r1 = (int16_t)(r0 + h);
-    if (r0 < 0) {
-        r0 = 0;
-    }
-    if (r1 > GFX_PAGE_ROWS) {
-        r1 = GFX_PAGE_ROWS;
-    }
-    if (r0 >= r1) {
-        return;
-    }
-    /* one loop body for all three operations: byte = (byte & keep) ^ flip */
-    const uint8_t mask = rows_mask((uint8_t)r0, (uint8_t)r1);
-    const uint8_t keep = (op == OP_XOR) ? 0xFFu : (uint8_t)~mask;
-    const uint8_t flip = (op == OP_CLEAR) ? 0u : mask;
+    const uint8_t keep = ((op & 2u) != 0u) ? 0xFFu : (uint8_t)~mask;
+    const uint8_t flip = ((op & 1u) != 0u) ? mask : 0u;
     uint8_t *b = &pg->buf[x];
-    for (uint8_t n = (uint8_t)w; n != 0u; n--, b++) {
+    uint8_t n = (uint8_t)w;
+    do {
         *b = (uint8_t)((*b & keep) ^ flip);
-    }
+        b++;
+    } while (--n != 0u);
 }
 
-/* One pixel, page top already known (the hot path of lines and circles). */
-static void plot(gfx_page_t *pg, int16_t x, int16_t y, int16_t top, bool on)
+static GFX_SHARED void area(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int16_t h, uint8_t op)
 {
-    if (x < 0 || x >= GFX_WIDTH || y < top || y >= top + GFX_PAGE_ROWS) {
+    span(pg, x, w, row_mask(pg, y, h), op);
+}
+
+/* One pixel at column x and row r of the page (r = y - page top, taken in uint16_t: rows
+ * above the page are large); the hot path of lines and circles. */
+static GFX_SHARED void plot(gfx_page_t *pg, int16_t x, uint16_t r, bool on)
+{
+    if ((uint16_t)x >= GFX_WIDTH || r >= GFX_PAGE_ROWS) {
         return;
     }
-    const uint8_t bit = (uint8_t)(1u << (uint8_t)(y - top));
-    if (on) {
-        pg->buf[x] |= bit;
-    } else {
-        pg->buf[x] &= (uint8_t)~bit;
-    }
+    const uint8_t bit = (uint8_t)(1u << (uint8_t)r);
+    uint8_t *b = &pg->buf[x];
+    *b = on ? (uint8_t)(*b | bit) : (uint8_t)(*b & (uint8_t)~bit);
+}
+
+/* y relative to the page top, for plot(). */
+static uint16_t page_row(const gfx_page_t *pg, int16_t y)
+{
+    return (uint16_t)((uint16_t)y - (uint16_t)page_top(pg));
 }
 
 void gfx_page_begin(gfx_page_t *pg, uint8_t page)
@@ -101,22 +119,22 @@ void gfx_page_begin(gfx_page_t *pg, uint8_t page)
 
 void gfx_pixel(gfx_page_t *pg, int16_t x, int16_t y, bool on)
 {
-    plot(pg, x, y, page_top(pg), on);
+    plot(pg, x, page_row(pg, y), on);
 }
 
 void gfx_hline(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, bool on)
 {
-    area(pg, x, y, w, 1, on ? OP_SET : OP_CLEAR);
+    area(pg, x, y, w, 1, on);
 }
 
 void gfx_vline(gfx_page_t *pg, int16_t x, int16_t y, int16_t h, bool on)
 {
-    area(pg, x, y, 1, h, on ? OP_SET : OP_CLEAR);
+    area(pg, x, y, 1, h, on);
 }
 
 void gfx_fill_rect(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int16_t h, bool on)
 {
-    area(pg, x, y, w, h, on ? OP_SET : OP_CLEAR);
+    area(pg, x, y, w, h, on);
 }
 
 void gfx_invert_rect(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int16_t h)
@@ -129,30 +147,29 @@ void gfx_rect(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int16_t h, bool o
     if (w <= 0 || h <= 0 || x >= GFX_WIDTH || y >= GFX_HEIGHT) {
         return;
     }
-    const uint8_t op = on ? OP_SET : OP_CLEAR;
-    area(pg, x, y, w, 1, op);
+    area(pg, x, y, w, 1, on);
     /* the far edges only where they exist and their coordinate fits int16_t (beyond that
      * they are off the screen anyway) */
     if (h > 1 && y <= INT16_MAX - (h - 1)) {
-        area(pg, x, (int16_t)(y + h - 1), w, 1, op);
+        area(pg, x, (int16_t)(y + h - 1), w, 1, on);
     }
     if (h > 2) {
         /* the sides without the corners */
-        area(pg, x, (int16_t)(y + 1), 1, (int16_t)(h - 2), op);
+        area(pg, x, (int16_t)(y + 1), 1, (int16_t)(h - 2), on);
         if (w > 1 && x <= INT16_MAX - (w - 1)) {
-            area(pg, (int16_t)(x + w - 1), (int16_t)(y + 1), 1, (int16_t)(h - 2), op);
+            area(pg, (int16_t)(x + w - 1), (int16_t)(y + 1), 1, (int16_t)(h - 2), on);
         }
     }
 }
 
 void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bool on)
 {
-    if (!coord_ok(x0) || !coord_ok(y0) || !coord_ok(x1) || !coord_ok(y1)) {
+    if (!coords_ok(x0, y0, x1, y1)) {
         return;
     }
-    /* Draw top to bottom (left to right when level): the pixels do not depend on the order
-     * the caller gave, and the walk can stop below the page. */
-    if (y0 > y1 || (y0 == y1 && x0 > x1)) {
+    /* Draw top to bottom: the pixels do not depend on the order the caller gave, and the walk
+     * can stop below the page. */
+    if (y0 > y1) {
         int16_t t = x0;
         x0 = x1;
         x1 = t;
@@ -160,32 +177,29 @@ void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bo
         y0 = y1;
         y1 = t;
     }
-    if (y0 == y1) {
-        gfx_hline(pg, x0, y0, (int16_t)(x1 - x0 + 1), on);
-        return;
+    int16_t dx = (int16_t)(x1 - x0);
+    int16_t sx = 1;
+    if (dx < 0) {
+        dx = (int16_t)-dx;
+        sx = -1;
     }
-    if (x0 == x1) {
-        gfx_vline(pg, x0, y0, (int16_t)(y1 - y0 + 1), on);
+    const int16_t dy = (int16_t)(y0 - y1);          /* negative or zero: y only grows */
+    if (dx == 0 || dy == 0) {
+        /* level or upright: one span from the left or top end (one of the sizes is 1) */
+        area(pg, (sx > 0) ? x0 : x1, y0, (int16_t)(dx + 1), (int16_t)(1 - dy), on);
         return;
     }
     const int16_t top = page_top(pg);
-    const int16_t bottom = (int16_t)(top + GFX_PAGE_ROWS);
-    if (y1 < top || y0 >= bottom) {
+    if (y1 < top) {
         return;
     }
-    if ((x0 < 0 && x1 < 0) || (x0 >= GFX_WIDTH && x1 >= GFX_WIDTH)) {
-        return;
-    }
-    const int16_t dx = (x1 > x0) ? (int16_t)(x1 - x0) : (int16_t)(x0 - x1);
-    const int16_t sx = (x1 > x0) ? 1 : -1;
-    const int16_t dy = (int16_t)(y0 - y1);          /* negative: y only grows */
+    /* Bresenham: max(dx, -dy) steps after the first pixel; r is the row on this page */
+    int16_t r = (int16_t)(y0 - top);
+    int16_t n = (dx > (int16_t)-dy) ? dx : (int16_t)-dy;
     int16_t err = (int16_t)(dx + dy);
-    for (;;) {
-        if (y0 >= bottom) {
-            break;
-        }
-        plot(pg, x0, y0, top, on);
-        if (x0 == x1 && y0 == y1) {
+    while (r < GFX_PAGE_ROWS) {
+        plot(pg, x0, (uint16_t)r, on);
+        if (n-- == 0) {
             break;
         }
         const int16_t e2 = (int16_t)(2 * err);
@@ -195,35 +209,19 @@ void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bo
         }
         if (e2 <= dx) {
             err = (int16_t)(err + dx);
-            y0++;
+            r++;
         }
-    }
-}
-
-/* The four points (cx +- a, cy +- b), or for a disc the two spans between them. */
-static void circle_quad(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t a, int16_t b,
-                        uint8_t mode)
-{
-    const bool on = (mode & 1u) != 0u;
-    if ((mode & 2u) != 0u) {
-        gfx_hline(pg, (int16_t)(cx - a), (int16_t)(cy + b), (int16_t)(2 * a + 1), on);
-        gfx_hline(pg, (int16_t)(cx - a), (int16_t)(cy - b), (int16_t)(2 * a + 1), on);
-    } else {
-        const int16_t top = page_top(pg);
-        plot(pg, (int16_t)(cx + a), (int16_t)(cy + b), top, on);
-        plot(pg, (int16_t)(cx - a), (int16_t)(cy + b), top, on);
-        plot(pg, (int16_t)(cx + a), (int16_t)(cy - b), top, on);
-        plot(pg, (int16_t)(cx - a), (int16_t)(cy - b), top, on);
     }
 }
 
 /* Midpoint circle over the first octant (0 <= y <= x), mirrored 8 ways. d is the midpoint
  * test x^2 - x + y^2 - r^2, kept incrementally: the midpoint (x - 1/2, y) lies inside the
  * circle exactly when d < 0, otherwise the octant steps one column in. mode: bit 0 = on,
- * bit 1 = fill. */
-static void circle_walk(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, uint8_t mode)
+ * bit 1 = fill. Each row is drawn once or twice (identical results: set and clear repeat). */
+static GFX_SHARED void circle_walk(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r,
+                                   uint8_t mode)
 {
-    if (!coord_ok(cx) || !coord_ok(cy) || r < 0 || r > COORD_MAX) {
+    if (!coords_ok(cx, cy, r, r) || r < 0) {
         return;
     }
     const int16_t top = page_top(pg);
@@ -233,9 +231,25 @@ static void circle_walk(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, uint8
     int16_t x = r;
     int16_t y = 0;
     int16_t d = (int16_t)-r;
+    const bool on = (mode & 1u) != 0u;
     while (y <= x) {
-        circle_quad(pg, cx, cy, x, y, mode);
-        circle_quad(pg, cx, cy, y, x, mode);
+        /* rows cy -+ y with the points cx +- x, then rows cy -+ x with cx +- y; a disc fills
+         * the span between the two points. Rows off this page are passed over at once. */
+        for (uint8_t k = 0u; k < 4u; k++) {
+            const int16_t a = (k < 2u) ? x : y;
+            const int16_t b = (k < 2u) ? y : x;
+            const int16_t row = (int16_t)(((k & 1u) != 0u) ? cy + b : cy - b);
+            const uint16_t pr = (uint16_t)((uint16_t)row - (uint16_t)top);
+            if (pr >= GFX_PAGE_ROWS) {
+                continue;
+            }
+            if ((mode & 2u) != 0u) {
+                area(pg, (int16_t)(cx - a), row, (int16_t)(2 * a + 1), 1, on);
+            } else {
+                plot(pg, (int16_t)(cx - a), pr, on);
+                plot(pg, (int16_t)(cx + a), pr, on);
+            }
+        }
         y++;
         d = (int16_t)(d + 2 * y - 1);
         if (d >= 0) {
@@ -255,50 +269,10 @@ void gfx_fill_circle(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, bool on)
     circle_walk(pg, cx, cy, r, on ? 3u : 2u);
 }
 
-/* One glyph whose cell overlaps this page's rows and the screen's columns. dy is the cell's
- * top relative to the page top, in -7*scale+1 .. 7. */
-static void glyph(gfx_page_t *pg, int16_t x, int8_t dy, uint8_t c, uint8_t scale)
-{
-    if (c < GFX_FONT_FIRST || c > GFX_FONT_LAST) {
-        c = (uint8_t)'?';
-    }
-    const uint8_t *g = &gfx_font5x7[(uint16_t)(c - GFX_FONT_FIRST) * GFX_FONT_W];
-    for (uint8_t col = 0u; col < GFX_FONT_W; col++) {
-        const uint8_t bits = PGM_READ_U8(g + col);
-        uint8_t mask = 0u;
-        if (scale == 1u) {
-            /* font columns have the page's bit order: one shift places them */
-            mask = (dy >= 0) ? (uint8_t)(bits << dy) : (uint8_t)(bits >> -dy);
-        } else {
-            for (uint8_t r = 0u; r < GFX_FONT_H; r++) {
-                if ((bits & (1u << r)) == 0u) {
-                    continue;
-                }
-                /* font row r covers cell rows r*scale .. r*scale+scale-1 */
-                const int8_t r0 = (int8_t)(dy + (int8_t)(r * scale));
-                const int8_t r1 = (int8_t)(r0 + (int8_t)scale);
-                if (r1 > 0 && r0 < GFX_PAGE_ROWS) {
-                    mask |= rows_mask((r0 < 0) ? 0u : (uint8_t)r0,
-                                      (r1 > GFX_PAGE_ROWS) ? GFX_PAGE_ROWS : (uint8_t)r1);
-                }
-            }
-        }
-        if (mask == 0u) {
-            continue;
-        }
-        int16_t px = (int16_t)(x + col * scale);
-        for (uint8_t i = 0u; i < scale; i++, px++) {
-            if (px >= 0 && px < GFX_WIDTH) {
-                pg->buf[px] |= mask;
-            }
-        }
-    }
-}
-
 /* Draws when pg is not NULL; always measures. Drawing stops at the right screen edge, so the
  * running column never leaves int16_t however long the string is. */
-static uint8_t text_run(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t scale,
-                        bool in_flash)
+static GFX_SHARED uint8_t text_run(gfx_page_t *pg, int16_t x, int16_t y, const char *s,
+                                   uint8_t scale, bool in_flash)
 {
     if (scale == 0u) {
         scale = 1u;
@@ -306,36 +280,70 @@ static uint8_t text_run(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uin
         scale = GFX_SCALE_MAX;
     }
     const uint8_t advance = (uint8_t)(GFX_FONT_ADVANCE * scale);
+    const uint8_t room = (uint8_t)(255u - advance);   /* widths above it saturate */
     bool draw = false;
-    int8_t dy = 0;
+    uint8_t sel[GFX_PAGE_ROWS]; /* the font row bit each page row shows (0: none) */
     if (pg != NULL) {
         const int16_t top = page_top(pg);
         if (y < top + GFX_PAGE_ROWS && y > top - (int16_t)(GFX_FONT_H * scale)) {
             draw = true;
-            dy = (int8_t)(y - top);
+            /* cell row c (font row c / scale) lands on page row y - top + c */
+            memset(sel, 0, sizeof sel);
+            uint8_t bit = 1u;
+            uint8_t k = scale;
+            uint8_t pr = (uint8_t)(y - top);
+            for (uint8_t c = (uint8_t)(GFX_FONT_H * scale); c != 0u; c--, pr++) {
+                if (pr < GFX_PAGE_ROWS) {
+                    sel[pr] = bit;
+                }
+                if (--k == 0u) {
+                    k = scale;
+                    bit = (uint8_t)(bit << 1);
+                }
+            }
         }
     }
-    uint16_t width = 0u;
+    uint8_t width = 0u;
     for (;; s++) {
-        const uint8_t c = in_flash ? PGM_READ_U8(s) : (uint8_t)*s;
+        uint8_t c = in_flash ? PGM_READ_U8(s) : (uint8_t)*s;
         if (c == 0u) {
             break;
         }
-        if (draw) {
-            if (x >= GFX_WIDTH) {
-                draw = false;
-            } else {
-                if (x > -(int16_t)advance) {
-                    glyph(pg, x, dy, c, scale);
+        width = (width > room) ? 255u : (uint8_t)(width + advance);
+        if (!draw) {
+            continue;
+        }
+        if (x >= GFX_WIDTH) {
+            draw = false;
+            continue;
+        }
+        c = (uint8_t)(c - GFX_FONT_FIRST);
+        if (c >= GFX_FONT_GLYPHS) {
+            c = (uint8_t)('?' - GFX_FONT_FIRST);
+        }
+        const uint8_t *g = &gfx_font5x7[(uint16_t)c * GFX_FONT_W];
+        uint8_t mask = 0u;
+        uint8_t k = 1u;
+        /* the glyph's 5 * scale pixel columns, a new font column every scale of them */
+        for (uint8_t n = (uint8_t)(GFX_FONT_W * scale); n != 0u; n--, x++) {
+            if (--k == 0u) {
+                k = scale;
+                const uint8_t bits = PGM_READ_U8(g++);
+                const uint8_t *t = sel;
+                mask = 0u;
+                for (uint8_t bit = 1u; bit != 0u; bit = (uint8_t)(bit << 1)) {
+                    if ((bits & *t++) != 0u) {
+                        mask |= bit;
+                    }
                 }
-                x = (int16_t)(x + advance);
+            }
+            if ((uint16_t)x < GFX_WIDTH) {
+                pg->buf[x] |= mask;
             }
         }
-        if (width < 255u) {
-            width = (uint16_t)(width + advance);
-        }
+        x = (int16_t)(x + scale);   /* the blank column */
     }
-    return (width > 255u) ? 255u : (uint8_t)width;
+    return width;
 }
 
 uint8_t gfx_text(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t scale)

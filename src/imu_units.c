@@ -4,6 +4,7 @@
  */
 #include "imu_units.h"
 #include "pgm.h"
+#include "status.h"
 
 /* PS 3.1/3.2 (HARDWARE.md 1.6): 131 / 65.5 / 32.8 / 16.4 LSB per deg/s, 16384 >> fs per g. */
 static const uint16_t GYRO_LSB_PER_DPS_X10[4] PROGMEM = { 1310u, 655u, 328u, 164u };
@@ -28,25 +29,22 @@ void imu_ak_to_body(const float chip[3], float body[3])
     body[2] = chip[2];
 }
 
-/* sum * scale / n in the chip frame, then the MPU chip-to-body mapping */
-static void mpu_scaled(const int32_t sum[3], float scale, uint16_t n, float out[3])
+/* sum * (num / den) / n in the chip frame, then the MPU chip-to-body mapping. One copy for both
+ * sensors: the scale's division and conversion are float calls (about 28 bytes each) that were
+ * else written out in every caller. n <= 1 skips the division by n (x / 1 is x): a single sample,
+ * converted at 1 kHz while a calibration runs, costs no extra division. */
+static NOINLINE void mpu_scaled(const int32_t sum[3], uint16_t n, float num, uint16_t den,
+                                float out[3])
 {
-    float chip[3];
-    const float k = scale / (float)n;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        chip[i] = (float)sum[i] * k;
+    float k = num / (float)den;
+    if (n > 1u) {
+        k = k / (float)n;
     }
-    imu_mpu_to_body(chip, out);
-}
-
-static float accel_scale(uint8_t fs)
-{
-    return IMU_G_MPS2 / (float)(16384u >> (fs & 3u));
-}
-
-static float gyro_scale(uint8_t fs)
-{
-    return 10.0f / (float)PGM_READ_U16(&GYRO_LSB_PER_DPS_X10[fs & 3u]);
+    float *o = out;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        *o++ = (float)*sum++ * k;
+    }
+    imu_mpu_to_body(out, out);   /* in place: no copy of the chip-frame vector */
 }
 
 static void widen(const int16_t raw[3], int32_t out[3])
@@ -58,12 +56,12 @@ static void widen(const int16_t raw[3], int32_t out[3])
 
 void imu_accel_mean_mps2(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3])
 {
-    mpu_scaled(sum, accel_scale(fs), (n == 0u) ? 1u : n, out);
+    mpu_scaled(sum, n, IMU_G_MPS2, (uint16_t)(16384u >> (fs & 3u)), out);
 }
 
 void imu_gyro_mean_dps(const int32_t sum[3], uint16_t n, uint8_t fs, float out[3])
 {
-    mpu_scaled(sum, gyro_scale(fs), (n == 0u) ? 1u : n, out);
+    mpu_scaled(sum, n, 10.0f, PGM_READ_U16(&GYRO_LSB_PER_DPS_X10[fs & 3u]), out);
 }
 
 void imu_accel_body_mps2(const int16_t raw[3], uint8_t fs, float out[3])
@@ -82,11 +80,11 @@ void imu_gyro_body_dps(const int16_t raw[3], uint8_t fs, float out[3])
 
 void imu_mag_body_ut(const int16_t raw[3], const uint8_t asa[3], float out[3])
 {
-    float chip[3];
+    float *o = out;
     for (uint8_t i = 0u; i < 3u; i++) {
-        chip[i] = (float)raw[i] * ((float)asa[i] + 128.0f) * (AK8963_UT_PER_LSB / 256.0f);
+        *o++ = (float)*raw++ * ((float)*asa++ + 128.0f) * (AK8963_UT_PER_LSB / 256.0f);
     }
-    imu_ak_to_body(chip, out);
+    imu_ak_to_body(out, out);   /* in place: no copy of the chip-frame vector */
 }
 
 float imu_temp_c(int16_t raw)

@@ -20,84 +20,89 @@ const mpu9250_config_t MPU9250_CONFIG_DEFAULT = {
 #define MPU9250_RESET_WAIT_MS   10u
 #define AK8963_MODE_WAIT_MS     1u   /* AK8963 6.3: >= 100 us between mode changes */
 
-static status_t mpu_write(const mpu9250_t *dev, uint8_t reg, uint8_t value)
+/* Ask WHO_AM_I until the chip answers or the start-up time is over, then name the part:
+ * STATUS_ID for an answer that is none of ours. */
+static status_t identify(const i2c_bus_t *bus, imu_kind_t *kind)
 {
-    return i2c_reg_write(dev->bus, MPU9250_ADDR, reg, value);
-}
-
-static status_t ak_write(const mpu9250_t *dev, uint8_t reg, uint8_t value)
-{
-    status_t st = i2c_reg_write(dev->bus, AK8963_ADDR, reg, value);
-    dev->bus->delay_ms(dev->bus->ctx, AK8963_MODE_WAIT_MS);
-    return st;
-}
-
-/* Ask WHO_AM_I until the chip answers or the start-up time is over. */
-static status_t mpu_who_am_i(const mpu9250_t *dev, uint8_t *who)
-{
+    uint8_t who = 0u;
     status_t st = STATUS_NACK;
     for (uint8_t ms = 0u; ms < MPU9250_STARTUP_MS; ms += 5u) {
-        st = i2c_reg_read(dev->bus, MPU9250_ADDR, MPU9250_REG_WHO_AM_I, who, 1u);
+        st = i2c_reg_read(bus, MPU9250_ADDR, MPU9250_REG_WHO_AM_I, &who, 1u);
         if (st == STATUS_OK) {
             break;
         }
-        if ((st == STATUS_BUS || st == STATUS_TIMEOUT) && dev->bus->recover != 0) {
+        if ((st == STATUS_BUS || st == STATUS_TIMEOUT) && bus->recover != 0) {
             /* a slave left holding SDA (e.g. after an MCU reset mid-read): clear the bus */
-            (void)dev->bus->recover(dev->bus->ctx);
+            (void)bus->recover(bus->ctx);
         }
-        dev->bus->delay_ms(dev->bus->ctx, 5u);
+        bus->delay_ms(bus->ctx, 5u);
     }
-    return st;
+    if (st != STATUS_OK) {
+        return st;
+    }
+    const imu_kind_t k = (who == MPU9250_WHO_MPU9250)   ? IMU_MPU9250
+                         : (who == MPU9250_WHO_MPU9255) ? IMU_MPU9255
+                         : (who == MPU9250_WHO_MPU6500) ? IMU_MPU6500
+                                                        : IMU_NONE;
+    *kind = k;
+    return (k == IMU_NONE) ? STATUS_ID : STATUS_OK;
 }
 
-static imu_kind_t imu_from_who(uint8_t who)
+/* Marks a register in the lists below whose value is vals[] of write_list(), not the byte
+ * that follows it (the registers are all below 0x80). */
+#define FROM_VALS 0x80u
+enum { V_CONFIG, V_SMPLRT, V_GYRO, V_ACCEL, V_ACCEL2, V_CONFIG_FIFO, V_USER_CTRL, V_COUNT };
+
+/* Register writes to one chip, in order, from a flash list of register and value pairs; the
+ * AK8963 needs its mode-change wait after each (AK8963 6.3), even after a failed write. */
+static status_t write_list(const i2c_bus_t *bus, uint8_t addr, const uint8_t *list, uint8_t n,
+                           const uint8_t *vals)
 {
-    switch (who) {
-    case MPU9250_WHO_MPU9250:
-        return IMU_MPU9250;
-    case MPU9250_WHO_MPU9255:
-        return IMU_MPU9255;
-    case MPU9250_WHO_MPU6500:
-        return IMU_MPU6500;
-    default:
-        return IMU_NONE;
+    for (; n != 0u; n--) {
+        uint8_t reg = PGM_READ_U8(list++);
+        uint8_t value = PGM_READ_U8(list++);
+        if ((reg & FROM_VALS) != 0u) {
+            reg &= (uint8_t)~FROM_VALS;
+            value = vals[value];
+        }
+        const status_t st = i2c_reg_write(bus, addr, reg, value);
+        if (addr == AK8963_ADDR) {
+            bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
+        }
+        if (st != STATUS_OK) {
+            return st;
+        }
     }
+    return STATUS_OK;
 }
 
-/* Bypass mode set-up of the AK8963 (HARDWARE.md 2a steps 8-11). Any failure: no magnetometer. */
-static bool ak8963_setup(mpu9250_t *dev)
-{
-    uint8_t wia = 0u;
-    if (i2c_reg_read(dev->bus, AK8963_ADDR, AK8963_REG_WIA, &wia, 1u) != STATUS_OK ||
-        wia != AK8963_WIA_VALUE) {
-        return false;
-    }
-    /* P1: H_RESET does not reset the AK8963; reset it on its own. */
-    if (ak_write(dev, AK8963_REG_CNTL2, AK8963_CNTL2_SRST) != STATUS_OK ||
-        ak_write(dev, AK8963_REG_CNTL1, AK8963_CNTL1_POWER_DOWN) != STATUS_OK ||
-        ak_write(dev, AK8963_REG_CNTL1, AK8963_CNTL1_FUSE_ROM) != STATUS_OK ||
-        i2c_reg_read(dev->bus, AK8963_ADDR, AK8963_REG_ASAX, dev->asa, 3u) != STATUS_OK ||
-        ak_write(dev, AK8963_REG_CNTL1, AK8963_CNTL1_POWER_DOWN) != STATUS_OK ||
-        ak_write(dev, AK8963_REG_CNTL1, AK8963_CNTL1_16BIT_CONT2) != STATUS_OK) {
-        return false;
-    }
-    return true;
-}
-
-/* The set-up writes after the reset, in order; their values are in mpu9250_init(). */
-static const uint8_t SETUP_REGS[] PROGMEM = {
-    MPU9250_REG_PWR_MGMT_1,    /* wake, PLL clock */
-    MPU9250_REG_PWR_MGMT_2,    /* all axes on */
-    MPU9250_REG_CONFIG,        /* DLPF_CFG */
-    MPU9250_REG_SMPLRT_DIV,
-    MPU9250_REG_GYRO_CONFIG,   /* FCHOICE_B = 00 so that DLPF_CFG and SMPLRT_DIV act (RM 4.5) */
-    MPU9250_REG_ACCEL_CONFIG,
-    MPU9250_REG_ACCEL_CONFIG2, /* A_DLPF_CFG, FCHOICE_B = 0 */
-    MPU9250_REG_USER_CTRL,     /* P2: master off for bypass */
-    MPU9250_REG_INT_PIN_CFG,   /* bypass */
+/* The set-up writes after the reset. */
+static const uint8_t SETUP[] PROGMEM = {
+    MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_CLK_PLL,  /* wake, PLL clock */
+    MPU9250_REG_PWR_MGMT_2, 0x00u,                       /* all axes on */
+    MPU9250_REG_CONFIG | FROM_VALS, V_CONFIG,            /* DLPF_CFG */
+    MPU9250_REG_SMPLRT_DIV | FROM_VALS, V_SMPLRT,
+    /* FCHOICE_B = 00 so that DLPF_CFG and SMPLRT_DIV act (RM 4.5) */
+    MPU9250_REG_GYRO_CONFIG | FROM_VALS, V_GYRO,
+    MPU9250_REG_ACCEL_CONFIG | FROM_VALS, V_ACCEL,
+    MPU9250_REG_ACCEL_CONFIG2 | FROM_VALS, V_ACCEL2,     /* A_DLPF_CFG, FCHOICE_B = 0 */
+    MPU9250_REG_USER_CTRL, 0x00u,                        /* P2: master off for bypass */
+    MPU9250_REG_INT_PIN_CFG, MPU9250_INT_PIN_CFG_BYPASS, /* bypass */
 };
 
-/* The AK8963 as a slave of the MPU's I2C master (HARDWARE.md 2b), register and value pairs. */
+/* Bypass mode set-up of the AK8963 (HARDWARE.md 2a steps 8-11). P1: H_RESET does not reset the
+ * AK8963; it is reset on its own. The fuse ROM is read between the two lists. */
+static const uint8_t AK_FUSE[] PROGMEM = {
+    AK8963_REG_CNTL2, AK8963_CNTL2_SRST,
+    AK8963_REG_CNTL1, AK8963_CNTL1_POWER_DOWN,
+    AK8963_REG_CNTL1, AK8963_CNTL1_FUSE_ROM,
+};
+static const uint8_t AK_RUN[] PROGMEM = {
+    AK8963_REG_CNTL1, AK8963_CNTL1_POWER_DOWN,
+    AK8963_REG_CNTL1, AK8963_CNTL1_16BIT_CONT2,
+};
+
+/* The AK8963 as a slave of the MPU's I2C master (HARDWARE.md 2b). */
 static const uint8_t MASTER[] PROGMEM = {
     MPU9250_REG_INT_PIN_CFG, 0x00u,  /* bypass off before the master goes on */
     MPU9250_REG_I2C_MST_CTRL, MPU9250_I2C_MST_WAIT_FOR_ES | MPU9250_I2C_MST_CLK_400KHZ,
@@ -108,9 +113,32 @@ static const uint8_t MASTER[] PROGMEM = {
     MPU9250_REG_USER_CTRL, MPU9250_USER_CTRL_I2C_MST_EN,
 };
 
+/* INT: active high, push-pull, 50 us pulse, cleared by reading INT_STATUS (RM 4.22). Then the
+ * FIFO: every sample's accel and gyro are kept (512 bytes: 42 ms of samples), so none is lost
+ * while the host is busy; a full FIFO drops new samples and keeps its frame alignment
+ * (FIFO_MODE). */
+static const uint8_t TAIL[] PROGMEM = {
+    MPU9250_REG_INT_PIN_CFG, 0x00u,
+    MPU9250_REG_INT_ENABLE, MPU9250_INT_ENABLE_RAW_RDY,
+    MPU9250_REG_CONFIG | FROM_VALS, V_CONFIG_FIFO,
+    MPU9250_REG_FIFO_EN, MPU9250_FIFO_EN_ACCEL_GYRO,
+    MPU9250_REG_USER_CTRL | FROM_VALS, V_USER_CTRL,
+};
+
+/* Any failure: no magnetometer. */
+static bool ak8963_setup(const i2c_bus_t *bus, uint8_t asa[3])
+{
+    uint8_t wia = 0u;
+    return i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_WIA, &wia, 1u) == STATUS_OK &&
+           wia == AK8963_WIA_VALUE &&
+           write_list(bus, AK8963_ADDR, AK_FUSE, sizeof AK_FUSE / 2u, 0) == STATUS_OK &&
+           i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_ASAX, asa, 3u) == STATUS_OK &&
+           write_list(bus, AK8963_ADDR, AK_RUN, sizeof AK_RUN / 2u, 0) == STATUS_OK;
+}
+
 status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config_t *cfg)
 {
-    uint8_t who = 0u;
+    imu_kind_t kind = IMU_NONE;
     status_t st;
 
     dev->bus = bus;
@@ -119,64 +147,46 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     dev->asa[0] = dev->asa[1] = dev->asa[2] = 128u;  /* (128 + 128) / 256 = unity */
     dev->cfg = *cfg;
 
-    st = mpu_who_am_i(dev, &who);
+    st = identify(bus, &kind);
     if (st != STATUS_OK) {
         return st;
     }
-    if (imu_from_who(who) == IMU_NONE) {
-        return STATUS_ID;
-    }
     /* RM 4.30: a known state after an MCU-only reset; wait, then confirm it answers again. */
-    st = mpu_write(dev, MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_H_RESET);
+    st = i2c_reg_write(bus, MPU9250_ADDR, MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_H_RESET);
     if (st != STATUS_OK) {
         return st;
     }
     bus->delay_ms(bus->ctx, MPU9250_RESET_WAIT_MS);
-    st = mpu_who_am_i(dev, &who);
+    st = identify(bus, &kind);
     if (st != STATUS_OK) {
         return st;
     }
-    const imu_kind_t kind = imu_from_who(who);
-    if (kind == IMU_NONE) {
-        return STATUS_ID;
-    }
 
-    /* the registers in flash, the values (four of them from the config) built here */
-    const uint8_t values[sizeof SETUP_REGS] = {
-        MPU9250_PWR_MGMT_1_CLK_PLL,
-        0x00u,
-        (uint8_t)(cfg->dlpf_cfg & 0x07u),
-        cfg->smplrt_div,
-        (uint8_t)((cfg->gyro_fs & 3u) << MPU9250_GYRO_FS_SHIFT),
-        (uint8_t)((cfg->accel_fs & 3u) << MPU9250_ACCEL_FS_SHIFT),
-        (uint8_t)(cfg->a_dlpf_cfg & 0x07u),
-        0x00u,
-        MPU9250_INT_PIN_CFG_BYPASS,
-    };
-    for (uint8_t i = 0u; i < (uint8_t)sizeof SETUP_REGS; i++) {
-        st = mpu_write(dev, PGM_READ_U8(&SETUP_REGS[i]), values[i]);
-        if (st != STATUS_OK) {
-            return st;
-        }
+    /* the values that come from the config */
+    const uint8_t dlpf = (uint8_t)(cfg->dlpf_cfg & 0x07u);
+    uint8_t vals[V_COUNT];
+    vals[V_CONFIG] = dlpf;
+    vals[V_SMPLRT] = cfg->smplrt_div;
+    vals[V_GYRO] = (uint8_t)((cfg->gyro_fs & 3u) << MPU9250_GYRO_FS_SHIFT);
+    vals[V_ACCEL] = (uint8_t)((cfg->accel_fs & 3u) << MPU9250_ACCEL_FS_SHIFT);
+    vals[V_ACCEL2] = (uint8_t)(cfg->a_dlpf_cfg & 0x07u);
+    vals[V_CONFIG_FIFO] = (uint8_t)(dlpf | MPU9250_CONFIG_FIFO_MODE);
+    st = write_list(bus, MPU9250_ADDR, SETUP, sizeof SETUP / 2u, vals);
+    if (st != STATUS_OK) {
+        return st;
     }
     bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
 
     /* The MPU6500 has no AK8963; any other part may still have a dead one (HARDWARE.md 1.1). */
-    dev->has_mag = (kind != IMU_MPU6500) && ak8963_setup(dev);
-
+    dev->has_mag = (kind != IMU_MPU6500) && ak8963_setup(bus, dev->asa);
     if (dev->has_mag) {
-        for (uint8_t i = 0u; i < (uint8_t)sizeof MASTER; i += 2u) {
-            st = mpu_write(dev, PGM_READ_U8(&MASTER[i]), PGM_READ_U8(&MASTER[i + 1u]));
-            if (st != STATUS_OK) {
-                return st;
-            }
+        st = write_list(bus, MPU9250_ADDR, MASTER, sizeof MASTER / 2u, vals);
+        if (st != STATUS_OK) {
+            return st;
         }
     }
-    /* INT: active high, push-pull, 50 us pulse, cleared by reading INT_STATUS (RM 4.22) */
-    st = mpu_write(dev, MPU9250_REG_INT_PIN_CFG, 0x00u);
-    if (st == STATUS_OK) {
-        st = mpu_write(dev, MPU9250_REG_INT_ENABLE, MPU9250_INT_ENABLE_RAW_RDY);
-    }
+    vals[V_USER_CTRL] = mpu9250_fifo_reset_ctrl(dev);
+    st = write_list(bus, MPU9250_ADDR, TAIL, sizeof TAIL / 2u, vals);
     if (st != STATUS_OK) {
         return st;
     }
@@ -207,19 +217,37 @@ void mpu9250_decode(const mpu9250_t *dev, const uint8_t *burst, mpu9250_raw_t *o
         out->gyro[i] = be16(&burst[9u + 2u * i]);
     }
     out->temp = be16(&burst[7]);
+    mpu9250_decode_mag(dev, &burst[15], out);
+}
+
+void mpu9250_decode_fifo(const uint8_t *sample, mpu9250_raw_t *out)
+{
+    out->fresh = true;
+    for (uint8_t i = 0u; i < 3u; i++) {
+        out->accel[i] = be16(&sample[2u * i]);
+        out->gyro[i] = be16(&sample[6u + 2u * i]);
+    }
+}
+
+void mpu9250_decode_mag(const mpu9250_t *dev, const uint8_t *st1_to_st2, mpu9250_raw_t *out)
+{
     if (dev->has_mag) {
-        const uint8_t st1 = burst[15];
-        const uint8_t st2 = burst[22];
         for (uint8_t i = 0u; i < 3u; i++) {
-            out->mag[i] = le16(&burst[16u + 2u * i]);
+            out->mag[i] = le16(&st1_to_st2[1u + 2u * i]);
         }
-        out->mag_new = (st1 & AK8963_ST1_DRDY) != 0u;
-        out->mag_overflow = (st2 & AK8963_ST2_HOFL) != 0u;
+        out->mag_new = (st1_to_st2[0] & AK8963_ST1_DRDY) != 0u;
+        out->mag_overflow = (st1_to_st2[7] & AK8963_ST2_HOFL) != 0u;
     } else {
         out->mag[0] = out->mag[1] = out->mag[2] = 0;
         out->mag_new = false;
         out->mag_overflow = false;
     }
+}
+
+uint8_t mpu9250_fifo_reset_ctrl(const mpu9250_t *dev)
+{
+    return (uint8_t)((dev->has_mag ? MPU9250_USER_CTRL_I2C_MST_EN : 0u) |
+                     MPU9250_USER_CTRL_FIFO_EN | MPU9250_USER_CTRL_FIFO_RST);
 }
 
 status_t mpu9250_read(const mpu9250_t *dev, mpu9250_raw_t *out)
@@ -234,21 +262,10 @@ status_t mpu9250_read(const mpu9250_t *dev, mpu9250_raw_t *out)
     return st;
 }
 
-static const char NAME_MPU9250[] PROGMEM = "mpu9250";
-static const char NAME_MPU9255[] PROGMEM = "mpu9255";
-static const char NAME_MPU6500[] PROGMEM = "mpu6500";
-static const char NAME_NONE[] PROGMEM = "none";
+/* The names in the order of imu_kind_t, 8 bytes apart. */
+static const char NAMES[] PROGMEM = "none\0\0\0\0mpu9250\0mpu9255\0mpu6500";
 
 const char *mpu9250_imu_name_P(imu_kind_t imu)
 {
-    switch (imu) {
-    case IMU_MPU9250:
-        return NAME_MPU9250;
-    case IMU_MPU9255:
-        return NAME_MPU9255;
-    case IMU_MPU6500:
-        return NAME_MPU6500;
-    default:
-        return NAME_NONE;
-    }
+    return &NAMES[8u * (((unsigned)imu <= (unsigned)IMU_MPU6500) ? (uint8_t)imu : 0u)];
 }

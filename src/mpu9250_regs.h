@@ -11,6 +11,7 @@
 #define MPU9250_REG_GYRO_CONFIG     0x1Bu
 #define MPU9250_REG_ACCEL_CONFIG    0x1Cu
 #define MPU9250_REG_ACCEL_CONFIG2   0x1Du
+#define MPU9250_REG_FIFO_EN         0x23u
 #define MPU9250_REG_I2C_MST_CTRL    0x24u
 #define MPU9250_REG_I2C_SLV0_ADDR   0x25u
 #define MPU9250_REG_I2C_SLV0_REG    0x26u
@@ -31,6 +32,10 @@
 #define MPU9250_INT_ENABLE_RAW_RDY  0x01u
 #define MPU9250_INT_STATUS_RAW_RDY  0x01u
 #define MPU9250_USER_CTRL_I2C_MST_EN 0x20u
+#define MPU9250_USER_CTRL_FIFO_EN   0x40u
+#define MPU9250_USER_CTRL_FIFO_RST  0x04u  /* self-clearing */
+#define MPU9250_CONFIG_FIFO_MODE    0x40u  /* RM 4.3: a full FIFO drops new samples */
+#define MPU9250_FIFO_EN_ACCEL_GYRO  0x78u  /* RM 4.9: GYRO_X, GYRO_Y, GYRO_Z, ACCEL */
 #define MPU9250_I2C_MST_CLK_400KHZ  0x0Du  /* HARDWARE.md 1.4: divider 20 of 8 MHz */
 #define MPU9250_I2C_MST_WAIT_FOR_ES 0x40u  /* data-ready waits for EXT_SENS_DATA */
 #define MPU9250_I2C_SLV_READ        0x80u  /* I2C_SLVn_ADDR bit 7: RNW */

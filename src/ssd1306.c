@@ -38,9 +38,9 @@ status_t ssd1306_init(const i2c_bus_t *bus)
 
 status_t ssd1306_select_page(const i2c_bus_t *bus, uint8_t page)
 {
-    /* control 0x00, page start B0+page, column low nibble 0, column high nibble 0 */
-    const uint8_t cmd[4] = { 0x00u, (uint8_t)(0xB0u | (page & 7u)), 0x00u, 0x10u };
-    return bus->transfer(bus->ctx, SSD1306_ADDR, cmd, 4u, 0, 0u);
+    uint8_t cmd[SSD1306_SELECT_LEN];
+    ssd1306_select_cmd(cmd, page);
+    return bus->transfer(bus->ctx, SSD1306_ADDR, cmd, SSD1306_SELECT_LEN, 0, 0u);
 }
 
 status_t ssd1306_write_page(const i2c_bus_t *bus, uint8_t page, const uint8_t *ctrl_and_data)

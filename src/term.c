@@ -6,6 +6,9 @@
 #include "term.h"
 #include "pgm.h"
 
+#include <stdbool.h>
+#include <string.h>
+
 static term_putc_fn sink;
 
 void term_init(term_putc_fn putc)
@@ -38,57 +41,11 @@ void term_puts_P(const char *s)
     }
 }
 
-void term_u32(uint32_t v)
+/* n's digits, the point before the last `decimals` of them (none for 0) and at least one digit
+ * before it. They come from the last, one divide per digit, into a buffer printed backwards
+ * (n < 2^32: at most 10 digits and the point). */
+static void put_digits(uint32_t n, uint8_t decimals)
 {
-    char buf[10];
-    uint8_t n = 0u;
-    do {
-        buf[n++] = (char)('0' + (uint8_t)(v % 10u));
-        v /= 10u;
-    } while (v != 0u);
-    while (n > 0u) {
-        term_putc(buf[--n]);
-    }
-}
-
-void term_i32(int32_t v)
-{
-    if (v < 0) {
-        term_putc('-');
-        term_u32((uint32_t)0u - (uint32_t)v);
-    } else {
-        term_u32((uint32_t)v);
-    }
-}
-
-void term_fixed(float v, uint8_t decimals)
-{
-    if (v != v) {
-        term_puts_P(PSTR("nan"));
-        return;
-    }
-    if (decimals > 4u) {
-        decimals = 4u;
-    }
-    float mag = (v < 0.0f) ? -v : v;
-    if (mag > 1.0e7f) {
-        mag = 1.0e7f;
-    }
-    uint32_t scale = 1u;
-    for (uint8_t i = 0u; i < decimals; i++) {
-        scale *= 10u;
-    }
-    /* keep mag * scale inside uint32 (big values print with fewer decimals than asked) */
-    while (scale > 1u && mag * (float)scale > 4.0e9f) {
-        scale /= 10u;
-        decimals--;
-    }
-    uint32_t n = (uint32_t)(mag * (float)scale + 0.5f);
-    if (v < 0.0f && n != 0u) {
-        term_putc('-');
-    }
-    /* n's digits from the last, the point after the first `decimals` of them, at least one
-     * digit before it (one divide per digit; n < 2^32 gives at most 10 digits and the point) */
     char buf[12];
     uint8_t len = 0u;
     uint8_t digits = 0u;
@@ -102,6 +59,58 @@ void term_fixed(float v, uint8_t decimals)
     while (len > 0u) {
         term_putc(buf[--len]);
     }
+}
+
+void term_u32(uint32_t v)
+{
+    put_digits(v, 0u);
+}
+
+void term_i32(int32_t v)
+{
+    if (v < 0) {
+        term_putc('-');
+        v = (int32_t)((uint32_t)0u - (uint32_t)v);
+    }
+    put_digits((uint32_t)v, 0u);
+}
+
+/* 10^decimals, exact in float. */
+static const float POW10[5] PROGMEM = { 1.0f, 10.0f, 100.0f, 1000.0f, 10000.0f };
+
+void term_fixed(float v, uint8_t decimals)
+{
+    /* sign, NaN and the clamp from the bits: |v| orders as its bit pattern does */
+    uint32_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    const bool neg = (bits >> 31) != 0u;   /* -0 too: it prints as 0 all the same */
+    bits &= 0x7FFFFFFFu;
+    if (bits > 0x7F800000u) {
+        term_puts_P(PSTR("nan"));
+        return;
+    }
+    if (bits > 0x4B189680u) {             /* 1.0e7f */
+        bits = 0x4B189680u;
+    }
+    float mag;
+    memcpy(&mag, &bits, sizeof mag);
+    if (decimals > 4u) {
+        decimals = 4u;
+    }
+    /* keep mag * scale inside uint32 (big values print with fewer decimals than asked) */
+    float scale;
+    for (;;) {
+        scale = PGM_READ_FLOAT(&POW10[decimals]);
+        if (decimals == 0u || !(mag * scale > 4.0e9f)) {
+            break;
+        }
+        decimals--;
+    }
+    const uint32_t n = (uint32_t)(mag * scale + 0.5f);
+    if (neg && n != 0u) {
+        term_putc('-');
+    }
+    put_digits(n, decimals);
 }
 
 void term_eol(void)

@@ -3,7 +3,9 @@
  * @brief The EEPROM record: round trip, slots and sequence, wear, corruption, and a power cut at
  * every single byte of a save (exhaustive).
  */
+#include <math.h>
 #include <stddef.h>
+#include <string.h>
 #include <stdlib.h>
 #include "cal_store.h"
 #include "crc16.h"
@@ -249,6 +251,84 @@ static void test_cal_store_refuses_out_of_range_values(void)
     CHECK(cal_store_decode(rec, &got, &seq) && seq == 1u && same(&got, &a));
 }
 
+/* calib_is_plausible() against the float comparisons it replaces (limits in tenths, each
+ * value v accepted when lo / 10 <= v <= hi / 10 as floats): at every limit, one float either
+ * side of it, +-0, the infinities, NaNs and random bit patterns, in every slot of a record. */
+static bool plausible_reference(const calib_t *c)
+{
+    static const struct { int n; int lo, hi; } r[] = {
+        { 3, -50, 50 }, { 1, 5, 20 }, { 3, -5, 5 }, { 1, 5, 20 }, { 3, -5, 5 }, { 1, 5, 20 },
+        { 3, -500, 500 }, { 3, -10000, 10000 },
+        { 1, 5, 20 }, { 3, -5, 5 }, { 1, 5, 20 }, { 3, -5, 5 }, { 1, 5, 20 },
+        { 1, 0, 2000 }, { 1, -1800, 1800 },
+    };
+    const float *v = c->accel_offset_mps2;
+    for (size_t k = 0; k < sizeof r / sizeof r[0]; k++) {
+        const float lo = (float)r[k].lo * 0.1f;
+        const float hi = (float)r[k].hi * 0.1f;
+        for (int i = 0; i < r[k].n; i++, v++) {
+            if (!(*v >= lo && *v <= hi)) {
+                return false;
+            }
+        }
+    }
+    return (c->flags & 0xF8u) == 0u;
+}
+
+static float from_bits(uint32_t b)
+{
+    float f;
+    memcpy(&f, &b, sizeof f);
+    return f;
+}
+
+static void test_calib_plausible_matches_float_comparisons(void)
+{
+    static const float limits[] = { 0.5f, 2.0f, 5.0f, 50.0f, 180.0f, 200.0f, 1000.0f, 0.0f };
+    float probes[8 * 2 * 3 + 8];
+    size_t np = 0;
+    for (size_t i = 0; i < sizeof limits / sizeof limits[0]; i++) {
+        for (int sg = 0; sg < 2; sg++) {
+            const float x = sg ? -limits[i] : limits[i];
+            probes[np++] = x;
+            probes[np++] = nextafterf(x, INFINITY);
+            probes[np++] = nextafterf(x, -INFINITY);
+        }
+    }
+    probes[np++] = INFINITY;
+    probes[np++] = -INFINITY;
+    probes[np++] = NAN;
+    probes[np++] = -NAN;
+    probes[np++] = from_bits(0x7F800001u);
+    probes[np++] = from_bits(0xFFFFFFFFu);
+    probes[np++] = 1.0f;
+    probes[np++] = -1.0f;
+    calib_t c;
+    long disagree = 0;
+    for (int slot = 0; slot < 29; slot++) {
+        for (size_t k = 0; k < np; k++) {
+            calib_identity(&c);
+            c.mag_field_ut = 40.0f;
+            ((float *)(void *)&c)[slot] = probes[k];
+            disagree += calib_is_plausible(&c) != plausible_reference(&c);
+        }
+    }
+    srand(11);
+    for (int t = 0; t < 200000; t++) {
+        calib_identity(&c);
+        c.mag_field_ut = 40.0f;
+        uint32_t b = ((uint32_t)rand() << 16) ^ (uint32_t)rand();
+        if (t % 4 == 0) {
+            b &= 0xC0FFFFFFu;  /* exponents near 1 */
+            b |= 0x3C000000u;
+        }
+        ((float *)(void *)&c)[t % 29] = from_bits(b);
+        c.flags = (uint8_t)(t % 3 == 0 ? rand() : 7);
+        disagree += calib_is_plausible(&c) != plausible_reference(&c);
+    }
+    CHECK_EQ_INT(disagree, 0);
+}
+
 int main(void)
 {
     RUN(test_crc16_ccitt_check_value);
@@ -259,5 +339,6 @@ int main(void)
     RUN(test_cal_store_flipped_bytes_are_invalid_or_fall_back);
     RUN(test_cal_store_random_eeprom_is_invalid_never_nan);
     RUN(test_cal_store_refuses_out_of_range_values);
+    RUN(test_calib_plausible_matches_float_comparisons);
     return unit_summary();
 }

@@ -11,7 +11,7 @@
 static fake_i2c_t f;
 static uint8_t frame[8][128];      /* what the SSD1306 holds after the transfers */
 static unsigned page_writes;
-static unsigned max_transfer;
+static unsigned max_transfer;   /* the longest data transfer */
 
 /* Decode the SSD1306 traffic of page addressing mode (B0+page, column nibbles, 0x40 data). */
 static status_t oled_transfer(void *ctx, uint8_t addr, const uint8_t *w, uint8_t wlen,
@@ -24,8 +24,8 @@ static status_t oled_transfer(void *ctx, uint8_t addr, const uint8_t *w, uint8_t
     if (addr != 0x3Cu || rlen != 0u || wlen == 0u) {
         return STATUS_NACK;
     }
-    if (wlen > max_transfer) {
-        max_transfer = wlen;
+    if (w[0] == 0x40u && wlen > max_transfer) {
+        max_transfer = wlen;   /* data transfers (the set-up is one 26-byte command list) */
     }
     if (w[0] == 0x00u) {
         for (uint8_t i = 1u; i < wlen; i++) {
@@ -97,7 +97,7 @@ static void show_boot(imu_kind_t imu, bool mag, cal_status_t cal)
 static void test_display_boot_screen_names_detected_sensors(void)
 {
     show_boot(IMU_MPU9250, true, CAL_NONE);
-    CHECK_EQ_INT(page_writes, 8);
+    CHECK_EQ_INT(page_writes, 64);   /* 8 pages of 8 chunks */
     CHECK(shows(0, 0, "marg-firmware"));
     CHECK(shows(0, 16, "IMU mpu9250"));
     CHECK(shows(0, 28, "MAG ak8963"));
@@ -112,11 +112,29 @@ static void test_display_boot_screen_names_detected_sensors(void)
     CHECK(shows(0, 54, "check wiring"));
 }
 
-static void test_display_sends_pages_of_at_most_129_bytes(void)
+static void test_display_sends_chunks_of_at_most_17_bytes(void)
 {
     max_transfer = 0u;
     show_boot(IMU_MPU9250, true, CAL_LOADED);
-    CHECK(max_transfer <= 129u);  /* control byte + one 128-byte page: no frame buffer */
+    /* control byte + 16 columns: a sensor burst never waits behind more than 18 bus bytes */
+    CHECK_EQ_INT(max_transfer, 17);
+}
+
+static void test_display_compass_screen(void)
+{
+    display_t d;
+    memset(frame, 0, sizeof frame);
+    display_init(&d, &oled_bus);
+    const compass_view_t v = { 900, -125, 300, COMPASS_CAL | COMPASS_STREAM };
+    display_show_compass(&d, &v);
+    CHECK(shows(COMPASS_PANEL_X, COMPASS_STATUS_Y, "CAL"));
+    CHECK(shows(COMPASS_STREAM_X, COMPASS_STATUS_Y, "S"));
+    CHECK(shows(COMPASS_PANEL_X, COMPASS_ROLL_Y, "R"));
+    CHECK(shows(COMPASS_PANEL_X, COMPASS_PITCH_Y, "P"));
+    /* the needle points east (heading 90: north is to the left): the pixel 10 px left of the
+     * centre is lit, the one 10 px right is not */
+    CHECK((frame[COMPASS_CY / 8][COMPASS_CX - 10] >> (COMPASS_CY % 8)) & 1u);
+    CHECK(!((frame[COMPASS_CY / 8][COMPASS_CX + 10] >> (COMPASS_CY % 8)) & 1u));
 }
 
 static void test_display_absent_is_marked_and_skipped(void)
@@ -157,7 +175,8 @@ static void test_display_cal_screen_shows_faces_left_and_coverage(void)
 int main(void)
 {
     RUN(test_display_boot_screen_names_detected_sensors);
-    RUN(test_display_sends_pages_of_at_most_129_bytes);
+    RUN(test_display_sends_chunks_of_at_most_17_bytes);
+    RUN(test_display_compass_screen);
     RUN(test_display_absent_is_marked_and_skipped);
     RUN(test_display_cal_screen_shows_faces_left_and_coverage);
     return unit_summary();

@@ -139,6 +139,23 @@ static double run_still(fusion_t *f, quat_t q, double t_s, const double gyro_bia
     return q_err_deg(est_q(f), q);
 }
 
+/* The thresholds fusion_init() copies from flash equal the settings they are made of (one,
+ * sin(FUSION_ACC_REJECT_DEG), is written out in fusion.c). */
+static void test_init_thresholds_follow_the_settings(void)
+{
+    fusion_t f;
+    fusion_init(&f);
+    const double lo = (double)FUSION_GRAVITY_MPS2 - (double)FUSION_ACC_REJECT_MPS2;
+    const double hi = (double)FUSION_GRAVITY_MPS2 + (double)FUSION_ACC_REJECT_MPS2;
+    const double s = sin((double)FUSION_ACC_REJECT_DEG * M_PI / 180.0);
+    const double w = (double)FUSION_STILL_DPS * M_PI / 180.0;
+    CHECK_NEAR(f.g_lo2, lo * lo, 1e-5);
+    CHECK_NEAR(f.g_hi2, hi * hi, 1e-5);
+    CHECK_NEAR(f.tilt_sin2, 0.25 * s * s, 1e-9);
+    CHECK_NEAR(f.still2, w * w, 1e-9);
+    CHECK_NEAR(f.mag_reject_ut, (double)FUSION_MAG_REJECT_UT, 0.0);
+}
+
 static void test_static_orientations(void)
 {
     static const double att[][3] = {
@@ -148,7 +165,7 @@ static void test_static_orientations(void)
     double worst = 0.0;
     for (unsigned k = 0; k < sizeof att / sizeof att[0]; k++) {
         fusion_t f;
-        fusion_init(&f, NULL);
+        fusion_init(&f);
         quat_t q = q_euler(att[k][0], att[k][1], att[k][2]);
         double e = run_still(&f, q, 3.0, k_zero);
         worst = e > worst ? e : worst;
@@ -201,7 +218,7 @@ static double run_rotation(fusion_t *f, quat_t *q, const double axis[3], double 
 static void test_constant_rotation(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     quat_t q = q_euler(20, -10, 300);
     (void)run_still(&f, q, 3.0, k_zero);
     double axis[3] = { 0.48, 0.6, 0.64 };
@@ -214,7 +231,7 @@ static void test_constant_rotation(void)
 static void test_pitch_through_pole(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     quat_t q = q_euler(0, 0, 30);
     (void)run_still(&f, q, 3.0, k_zero);
     double axis[3] = { 0.0, 1.0, 0.0 };
@@ -230,7 +247,7 @@ static void test_pitch_through_pole(void)
 static void test_yaw_wrap(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     quat_t q = q_euler(5, -5, 350);
     (void)run_still(&f, q, 3.0, k_zero);
     double axis[3] = { 0.0, 0.0, 1.0 };
@@ -248,7 +265,7 @@ static void test_yaw_wrap(void)
 static void test_gyro_bias(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     quat_t q = q_euler(10, -15, 123);
     static const double bias[3] = { 2.0, 2.0, 2.0 };
     (void)run_still(&f, q, 120.0, bias);
@@ -268,7 +285,7 @@ static void test_gyro_bias(void)
 static void test_shaking(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     quat_t q = q_euler(15, -20, 40);
     (void)run_still(&f, q, 3.0, k_zero);
     double worst = 0.0;
@@ -298,7 +315,7 @@ static void test_shaking(void)
 static void test_magnet(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     quat_t q = q_euler(-10, 5, 2);
     (void)run_still(&f, q, 5.0, k_zero);
     double worst = 0.0;
@@ -321,7 +338,7 @@ static void test_magnet(void)
 static void test_bad_inputs(void)
 {
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     const float nan_f = (float)NAN;
     const float inf_f = (float)INFINITY;
     const float vals[] = { 0.0f, nan_f, inf_f, -inf_f, 1.0e30f, -1.0e-30f, 3.0e38f };
@@ -360,7 +377,7 @@ static void test_bad_inputs(void)
     }
     /* NULL accel and mag, before and after initialisation */
     fusion_t f2;
-    fusion_init(&f2, NULL);
+    fusion_init(&f2);
     fusion_update(&f2, good_g, NULL, NULL, 0.01f);
     fusion_update(&f2, good_g, good_a, NULL, 0.01f);
     fusion_update(&f2, good_g, NULL, NULL, 0.01f);
@@ -390,7 +407,7 @@ static double broad_rms(unsigned every)
     }
     char line[1024];
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     /* NED -> ENU: q(IMU -> ENU) = (0, sqrt 1/2, sqrt 1/2, 0) (x) q(IMU -> NED) */
     const quat_t ned2enu = { 0.0, sqrt(0.5), sqrt(0.5), 0.0 };
     double s_tot = 0.0, s_head = 0.0, s_inc = 0.0;
@@ -494,6 +511,7 @@ static void test_broad_two_rates(void)
 
 int main(void)
 {
+    RUN(test_init_thresholds_follow_the_settings);
     RUN(test_static_orientations);
     RUN(test_constant_rotation);
     RUN(test_pitch_through_pole);

@@ -580,6 +580,90 @@ static void test_mag_fit_solve_runs_in_bounded_steps_and_refuses_samples_meanwhi
     CHECK_EQ_INT(mag_fit_solve_step(NULL), MAG_FIT_ERR_STATE);
 }
 
+/* Solve the samples twice, with a solver apart and with one over the sums (mag_fit_area_t, the
+ * firmware's layout): the same status and figures to the bit, and the area's sums spent. */
+static void check_area_solve(const int16_t (*m)[3], int n, const mag_fit_config_t *cfg,
+                             mag_fit_status_t want)
+{
+    static mag_fit_t fit;
+    static mag_fit_solver_t sv;
+    static mag_fit_area_t area;
+    memset(&sv, 0x55, sizeof sv);    /* stale bytes must not matter */
+    memset(&area, 0xAA, sizeof area);
+    mag_fit_init(&fit);
+    mag_fit_init(&area.fit);
+    for (int i = 0; i < n; i++) {
+        CHECK(mag_fit_add(&fit, m[i]));
+        CHECK(mag_fit_add(&area.fit, m[i]));
+    }
+    const uint8_t cov = mag_fit_coverage_pct(&area.fit);
+    const mag_fit_t head = area.fit;
+    mag_fit_solve_begin(&sv, &fit, cfg);
+    mag_fit_solve_begin(&area.solve.sv, &area.fit, cfg);
+    mag_fit_status_t sa;
+    mag_fit_status_t sb;
+    int steps = 0;
+    do {
+        sa = mag_fit_solve_step(&sv);
+        sb = mag_fit_solve_step(&area.solve.sv);
+        CHECK_EQ_INT(sa, sb);  /* in step */
+        steps++;
+    } while (sa == MAG_FIT_BUSY && sb == MAG_FIT_BUSY && steps < 1000);
+    CHECK_EQ_INT(sa, want);
+    CHECK_EQ_INT(sb, want);
+    const mag_fit_result_t *ra = mag_fit_solve_figures(&sv);
+    const mag_fit_result_t *rb = mag_fit_solve_figures(&area.solve.sv);
+    CHECK(memcmp(ra, rb, offsetof(mag_fit_result_t, n) + sizeof ra->n) == 0);
+    CHECK((mag_fit_solve_result(&sv) == NULL) == (mag_fit_solve_result(&area.solve.sv) == NULL));
+    /* the head of the area's fit is kept (ref moved to the centre as apart); the sums are
+     * spent once read: refused until the next init, unless the begin refused */
+    CHECK_EQ_INT(mag_fit_count(&area.fit), n);
+    CHECK_EQ_INT(mag_fit_coverage_pct(&area.fit), cov);
+    CHECK(memcmp(area.fit.ref, fit.ref, sizeof fit.ref) == 0);
+    CHECK(memcmp(area.fit.min, head.min, sizeof head.min) == 0);
+    CHECK(memcmp(area.fit.max, head.max, sizeof head.max) == 0);
+    const bool read = steps > 1;
+    CHECK(mag_fit_add(&fit, m[0]));    /* apart: the sums stay valid */
+    CHECK(mag_fit_add(&area.fit, m[0]) == !read);
+    mag_fit_init(&area.fit);
+    CHECK(mag_fit_add(&area.fit, m[0]));
+}
+
+static void test_mag_fit_solve_over_the_sums_gives_the_same_bits(void)
+{
+    truth_t t;
+    mag_fit_config_t cfg = counts_config();
+    truth_make(&t, 2.0);
+    rng_state = 4242u;
+    make_samples(&t, 0, SYN_N, syn);
+    check_area_solve((const int16_t(*)[3])syn, SYN_N, &cfg, MAG_FIT_OK);
+    /* with a frame change (the firmware's solve) */
+    const float sc[3] = { 0.15f * 1.17f, 0.15f * 1.18f, 0.15f * 1.13f };
+    const float t1[3][3] = { { 0.0f, sc[1], 0.0f }, { -sc[0], 0.0f, 0.0f }, { 0.0f, 0.0f, sc[2] } };
+    mag_fit_config_t framed;
+    mag_fit_config_default(&framed);
+    framed.frame = t1;
+    framed.max_field = 1000.0f;
+    check_area_solve((const int16_t(*)[3])syn, SYN_N, &framed, MAG_FIT_OK);
+    /* three quarters of a sphere: the shift moves the sums far */
+    truth_make(&t, 1.0);
+    rng_state = 4321u;
+    make_samples(&t, 4, SYN_N, syn);
+    check_area_solve((const int16_t(*)[3])syn, SYN_N, &cfg, MAG_FIT_OK);
+    /* refusals: by the spread, in the Cholesky, at the begin */
+    truth_make(&t, 2.0);
+    rng_state = 5u;
+    make_samples(&t, 1, SYN_N, syn);
+    mag_fit_config_t nobins = cfg;
+    nobins.min_coverage_pct = 0u;
+    check_area_solve((const int16_t(*)[3])syn, SYN_N, &nobins, MAG_FIT_ERR_COVERAGE);
+    truth_make(&t, 0.0);
+    rng_state = 9u;
+    make_samples(&t, 5, SYN_N, syn);
+    check_area_solve((const int16_t(*)[3])syn, SYN_N, &nobins, MAG_FIT_ERR_ILL);
+    check_area_solve((const int16_t(*)[3])syn, 100, &cfg, MAG_FIT_ERR_SAMPLES);
+}
+
 static void test_mag_fit_transform_to_body_frame_keeps_calibrated_magnitudes(void)
 {
     truth_t t;
@@ -1131,6 +1215,7 @@ int main(void)
     RUN(test_mag_fit_refuses_noise_ball_by_residual);
     RUN(test_mag_fit_field_gate_uses_output_units);
     RUN(test_mag_fit_solve_runs_in_bounded_steps_and_refuses_samples_meanwhile);
+    RUN(test_mag_fit_solve_over_the_sums_gives_the_same_bits);
     RUN(test_mag_fit_transform_to_body_frame_keeps_calibrated_magnitudes);
     RUN(test_mag_fit_solve_in_frame_equals_solve_then_transform);
     RUN(test_mag_fit_minmax_reports_axis_midpoints_and_scales);

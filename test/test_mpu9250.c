@@ -39,12 +39,15 @@ static void test_mpu9250_init_accepts_mpu9250_with_ak8963(void)
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x25u), 0x8C);
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x26u), 0x02);
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x27u), 0x88);
-    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x6Au), 0x20);
+    /* master on, FIFO on and emptied; accel and gyro into the FIFO, new samples dropped
+     * when it is full */
+    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x6Au), 0x20 | 0x40 | 0x04);
+    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x23u), 0x78);
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x38u), 0x01);
     /* ranges and filters as configured: +-1000 dps, +-4 g, DLPF 2, 1 kHz */
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x1Bu), 0x10);
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x1Cu), 0x08);
-    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x1Au), 0x02);
+    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x1Au), 0x02 | 0x40);   /* + FIFO_MODE */
     CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x19u), 0x00);
     CHECK_EQ_INT(mpu9250_burst_len(&dev), 23);
 }
@@ -88,7 +91,7 @@ static void test_mpu9250_init_reports_mpu6500_as_no_mag(void)
     CHECK_EQ_INT(dev.imu, IMU_MPU6500);
     CHECK(!dev.has_mag);
     CHECK_EQ_INT(mpu9250_burst_len(&dev), 15);
-    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x6Au), 0x00);  /* aux master stays off */
+    CHECK_EQ_INT(fake_i2c_last_write(&f, 0x68u, 0x6Au), 0x40 | 0x04);  /* aux master stays off */
 }
 
 static void test_mpu9250_init_runs_without_missing_ak8963(void)
@@ -231,6 +234,39 @@ static void test_mpu9250_init_fails_cleanly_on_nack_during_setup(void)
     CHECK_EQ_INT(dev.imu, IMU_NONE);
 }
 
+static void test_mpu9250_decode_fifo_and_mag(void)
+{
+    mpu9250_t dev;
+    mpu9250_raw_t raw;
+    memset(&raw, 0, sizeof raw);
+    memset(&dev, 0, sizeof dev);
+    dev.has_mag = true;
+    /* accel (1, -2, 8192), gyro (-32768, 32767, 0): big-endian, accel first */
+    static const uint8_t S[12] = { 0x00, 0x01, 0xFF, 0xFE, 0x20, 0x00,
+                                   0x80, 0x00, 0x7F, 0xFF, 0x00, 0x00 };
+    mpu9250_decode_fifo(S, &raw);
+    CHECK(raw.fresh);
+    CHECK_EQ_INT(raw.accel[0], 1);
+    CHECK_EQ_INT(raw.accel[1], -2);
+    CHECK_EQ_INT(raw.accel[2], 8192);
+    CHECK_EQ_INT(raw.gyro[0], -32768);
+    CHECK_EQ_INT(raw.gyro[1], 32767);
+    CHECK_EQ_INT(raw.gyro[2], 0);
+    /* ST1 DRDY, little-endian field, ST2 HOFL */
+    static const uint8_t M[8] = { 0x01, 0x34, 0x12, 0xFF, 0xFF, 0x00, 0x80, 0x08 };
+    mpu9250_decode_mag(&dev, M, &raw);
+    CHECK(raw.mag_new);
+    CHECK(raw.mag_overflow);
+    CHECK_EQ_INT(raw.mag[0], 0x1234);
+    CHECK_EQ_INT(raw.mag[1], -1);
+    CHECK_EQ_INT(raw.mag[2], -32768);
+    CHECK_EQ_INT(raw.accel[2], 8192);   /* the other fields are left alone */
+    dev.has_mag = false;
+    mpu9250_decode_mag(&dev, M, &raw);
+    CHECK(!raw.mag_new);
+    CHECK_EQ_INT(raw.mag[0], 0);
+}
+
 int main(void)
 {
     RUN(test_mpu9250_init_accepts_mpu9250_with_ak8963);
@@ -246,5 +282,6 @@ int main(void)
     RUN(test_mpu9250_read_decodes_one_burst);
     RUN(test_mpu9250_read_reports_nack_in_middle_of_burst);
     RUN(test_mpu9250_init_fails_cleanly_on_nack_during_setup);
+    RUN(test_mpu9250_decode_fifo_and_mag);
     return unit_summary();
 }

@@ -43,7 +43,7 @@ bus_cycles=$((bus_bytes * 9 * (16 + 2 * 12)))
     set -- $stack
     printf "%-52s %s\n" "peak stack, magnetometer calibration (painted)" "$1 bytes ($2 free)"
     printf "%-52s %s\n" "calibration state: calp_t (in static RAM)" "$(hex calp_size) bytes"
-    printf "%-52s %s\n" "  of which mag_fit_t + mag_fit_solver_t" "$(hex fit_size) + $(hex solver_size) bytes"
+    printf "%-52s %s\n" "  of which mag_fit_t, mag_fit_solver_t (overlaid)" "$(hex fit_size) + $(hex solver_size) bytes"
     printf "%-52s %s\n" "calibration record calib_t" "$(hex calib_size) bytes"
     set -- $add
     printf "%-52s %s\n" "mag fit: update per sample, mean / max cycles" "$1 / $2 ($3 samples)"

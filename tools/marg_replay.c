@@ -128,7 +128,7 @@ int main(int argc, char **argv)
         return 2;
     }
     fusion_t f;
-    fusion_init(&f, NULL);
+    fusion_init(&f);
     char line[4096];
     long lineno = 0, nerr = 0;
     double t_prev = NAN, s_tot = 0.0, s_head = 0.0, s_inc = 0.0;
