@@ -57,18 +57,14 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
  * serial line (set-up and the calibration screens use the plain blocking bus). */
 static const i2c_bus_t display_bus = { display_transfer, delay_ms_kicking, bus_recover, 0 };
 
+/* The names in the order of reset_cause_t, 9 bytes apart. */
+static const char RESET_NAMES[] PROGMEM = "power\0\0\0\0external\0brownout\0wdt";
+
 static const char *reset_name_P(reset_cause_t cause)
 {
-    switch (cause) {
-    case RESET_POWER:
-        return PSTR("power");
-    case RESET_BROWNOUT:
-        return PSTR("brownout");
-    case RESET_WDT:
-        return PSTR("wdt");
-    default:
-        return PSTR("external");
-    }
+    const uint8_t i = ((unsigned)cause <= (unsigned)RESET_WDT) ? (uint8_t)cause
+                                                               : (uint8_t)RESET_EXTERNAL;
+    return &RESET_NAMES[9u * i];
 }
 
 static void eeprom_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
@@ -269,6 +265,13 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
  * gone once they return. */
 #define NOINLINE __attribute__((noinline))
 
+/* One line of the boot messages (set-up only). */
+static NOINLINE void say_P(const char *s)
+{
+    term_puts_P(s);
+    term_eol();
+}
+
 static NOINLINE void setup(void)
 {
     timebase_init();
@@ -279,15 +282,13 @@ static NOINLINE void setup(void)
     wdt_start();
     term_init(uart_sink);
 
-    term_puts_P(PSTR("# marg-firmware " FW_VERSION));
-    term_eol();
+    say_P(PSTR("# marg-firmware " FW_VERSION));
 
     status_t st = mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT);
     if (st != STATUS_OK) {
         imu.imu = IMU_NONE;
         if ((st == STATUS_TIMEOUT || st == STATUS_BUS) && twi_recover() != STATUS_OK) {
-            term_puts_P(PSTR("# I2C stuck: SDA low"));
-            term_eol();
+            say_P(PSTR("# I2C stuck: SDA low"));
         }
     }
     display_init(&display, &bus);
@@ -295,11 +296,9 @@ static NOINLINE void setup(void)
     app_init(&app, &imu, &eeprom);
     app_report_boot(&app, reset_name_P(wdt_reset_cause()));
     if (imu.imu == IMU_NONE) {
-        term_puts_P(PSTR("# no IMU at 0x68: check SDA A4, SCL A5, power"));
-        term_eol();
+        say_P(PSTR("# no IMU at 0x68: check SDA A4, SCL A5, power"));
     } else if (!imu.has_mag) {
-        term_puts_P(PSTR("# no magnetometer: no heading"));
-        term_eol();
+        say_P(PSTR("# no magnetometer: no heading"));
     }
 }
 
@@ -317,12 +316,10 @@ static NOINLINE void setup_screen(void)
         }
         /* the FIFO is read on the timebase either way: the line is only reported */
         if (extint_count() == 0u) {
-            term_puts_P(PSTR("# no data-ready on D2: polling"));
-            term_eol();
+            say_P(PSTR("# no data-ready on D2: polling"));
         }
     }
-    term_puts_P(PSTR("# type 'help' for the commands"));
-    term_eol();
+    say_P(PSTR("# type 'help' for the commands"));
 }
 
 static uint16_t shown;     /* what the OLED shows: 0 = the compass */
