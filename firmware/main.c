@@ -104,115 +104,127 @@ enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
                                     timebase, not on data-ready edges, whose count saturates */
 #define MAG_PERIOD_MS 10u        /* the AK8963's 100 Hz */
 
+/* Field order: everything within 63 bytes of the start, so that through a pointer (OPAQUE in
+ * serve_sensor) every access is a 2-byte ldd/std; lost, rarely touched, comes last. */
 typedef struct {
     uint8_t phase;          /* RD_*: the transfer on the bus */
     uint16_t left;          /* FIFO bytes counted and not read yet */
-    uint16_t lost;          /* FIFO resets (overflow or lost frame alignment), saturating */
     uint32_t started_ms;
     uint32_t count_ms;
     uint32_t mag_ms;
     uint8_t reg[2];
     uint8_t buf[READ_SAMPLES * MPU9250_FIFO_SAMPLE];
     mpu9250_raw_t cur;      /* the latest sample: FIFO data, then the field */
+    uint16_t lost;          /* FIFO resets (overflow or lost frame alignment), saturating */
 } reader_t;
 
 static reader_t reader;
 
-static bool reader_begin(uint8_t phase, uint8_t wlen, uint8_t rlen, uint32_t now)
+/* A pointer gcc may not take for a known address (src/cal_proc.c): the reader's fields through
+ * it are 2-byte ldd/std instead of 4-byte lds/sts at the global's address. */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
+
+static bool reader_begin(reader_t *r, uint8_t phase, uint8_t wlen, uint8_t rlen, uint32_t now)
 {
-    if (twi_start(MPU9250_ADDR, reader.reg, wlen, reader.buf, rlen) != STATUS_OK) {
+    if (twi_start(MPU9250_ADDR, r->reg, wlen, r->buf, rlen) != STATUS_OK) {
         return false;
     }
-    reader.phase = phase;
-    reader.started_ms = now;
+    r->phase = phase;
+    r->started_ms = now;
     return true;
 }
 
 /* The transfer that has just ended. */
-static void reader_done(uint32_t now)
+static void reader_done(reader_t *r, uint32_t now)
 {
-    const uint8_t phase = reader.phase;
-    reader.phase = RD_IDLE;
+    const uint8_t phase = r->phase;
+    r->phase = RD_IDLE;
     if (twi_result() != STATUS_OK) {
-        reader.left = 0u;   /* count again next time */
+        r->left = 0u;   /* count again next time */
         return;
     }
-    mpu9250_raw_t *cur = &reader.cur;
+    mpu9250_raw_t *cur = &r->cur;
     if (phase == RD_COUNT) {
         PROFILE_MARK(PROFILE_READ);
         PROFILE_MARK(PROFILE_READ | PROFILE_END);
-        const uint16_t n = (uint16_t)(((uint16_t)(reader.buf[0] & 0x1Fu) << 8) | reader.buf[1]);
+        const uint16_t n = (uint16_t)(((uint16_t)(r->buf[0] & 0x1Fu) << 8) | r->buf[1]);
         if (n % MPU9250_FIFO_SAMPLE != 0u || n > MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) {
             /* full (samples were dropped) or out of step: empty it and start clean */
-            reader.reg[0] = MPU9250_REG_USER_CTRL;
-            reader.reg[1] = mpu9250_fifo_reset_ctrl(&imu);
+            r->reg[0] = MPU9250_REG_USER_CTRL;
+            r->reg[1] = mpu9250_fifo_reset_ctrl(&imu);
             PROFILE_MARK(PROFILE_FIFO_RESET);
             PROFILE_MARK(PROFILE_FIFO_RESET | PROFILE_END);
-            if (reader_begin(RD_RESET, 2u, 0u, now) && reader.lost != UINT16_MAX) {
-                reader.lost++;
+            if (reader_begin(r, RD_RESET, 2u, 0u, now) && r->lost != UINT16_MAX) {
+                r->lost++;
             }
             return;
         }
-        reader.left = n;
+        r->left = n;
     } else if (phase == RD_DATA) {
         PROFILE_MARK(PROFILE_FIFO_READ);
-        for (const uint8_t *p = reader.buf; p < reader.buf + sizeof reader.buf;
+        for (const uint8_t *p = r->buf; p < r->buf + sizeof r->buf;
              p += MPU9250_FIFO_SAMPLE) {
             mpu9250_decode_fifo(p, cur);
             app_on_sample(&app, cur, now);
             cur->mag_new = false;   /* a field sample goes with one gyro sample only */
         }
         PROFILE_MARK(PROFILE_FIFO_READ | PROFILE_END);
-    } else if (phase == RD_MAG) {
+    } else if (phase == RD_MAG && imu.has_mag) {   /* (only started with a magnetometer) */
         /* The MPU's master re-reads ST1..ST2 every sample, which clears DRDY within 1 ms of
          * a measurement: a new measurement is one whose values differ from the last. */
         int16_t last[3];
         memcpy(last, cur->mag, sizeof last);
-        mpu9250_decode_mag(&imu, reader.buf, cur);
-        cur->mag_new = cur->mag_new || memcmp(last, cur->mag, sizeof last) != 0;
+        mpu9250_decode_mag(&imu, r->buf, cur);
+        if (memcmp(last, cur->mag, sizeof last) != 0) {
+            cur->mag_new = true;
+        }
     }
 }
 
-static void reader_step(uint32_t now)
+static void reader_step(reader_t *r, uint32_t now)
 {
     if (imu.imu == IMU_NONE) {
         return;
     }
-    if (reader.phase != RD_IDLE) {
+    if (r->phase != RD_IDLE) {
         if (!twi_is_busy()) {
-            reader_done(now);
-        } else if (now - reader.started_ms > BOARD_READ_LIMIT_MS) {
+            reader_done(r, now);
+        } else if (now - r->started_ms > BOARD_READ_LIMIT_MS) {
             /* bounded: aborts and resets the TWI on time-out (counted in twi_error_count) */
             const status_t st = twi_wait();
             (void)st;
-            reader.phase = RD_IDLE;
-            reader.left = 0u;
+            r->phase = RD_IDLE;
+            r->left = 0u;
         }
         return;
     }
     if (twi_is_busy()) {
         return;
     }
-    if (reader.left >= MPU9250_FIFO_SAMPLE && !app_sample_room(&app, READ_SAMPLES)) {
+    if (r->left >= MPU9250_FIFO_SAMPLE && !app_sample_room(&app, READ_SAMPLES)) {
         /* windows wait for app_tick(): the next samples wait in the FIFO */
-    } else if (reader.left >= MPU9250_FIFO_SAMPLE) {
-        reader.reg[0] = MPU9250_REG_FIFO_DATA;
-        if (reader.left >= sizeof reader.buf && reader_begin(RD_DATA, 1u, sizeof reader.buf, now)) {
-            reader.left = (uint16_t)(reader.left - sizeof reader.buf);
-        } else if (reader.left < sizeof reader.buf) {
+    } else if (r->left >= MPU9250_FIFO_SAMPLE) {
+        r->reg[0] = MPU9250_REG_FIFO_DATA;
+        if (r->left >= sizeof r->buf && reader_begin(r, RD_DATA, 1u, sizeof r->buf, now)) {
+            r->left = (uint16_t)(r->left - sizeof r->buf);
+        } else if (r->left < sizeof r->buf) {
             /* one sample left: read it with the next count (a transfer of a fixed size keeps
              * the buffer walk simple) */
-            reader.left = 0u;
+            r->left = 0u;
         }
-    } else if (imu.has_mag && now - reader.mag_ms >= MAG_PERIOD_MS) {
-        reader.reg[0] = MPU9250_REG_MAG_DATA;
-        if (reader_begin(RD_MAG, 1u, MPU9250_MAG_DATA_LEN, now)) {
-            reader.mag_ms = now;
+    } else if (imu.has_mag && now - r->mag_ms >= MAG_PERIOD_MS) {
+        r->reg[0] = MPU9250_REG_MAG_DATA;
+        if (reader_begin(r, RD_MAG, 1u, MPU9250_MAG_DATA_LEN, now)) {
+            r->mag_ms = now;
         }
-    } else if (now - reader.count_ms >= FIFO_COUNT_MS) {
-        reader.reg[0] = MPU9250_REG_FIFO_COUNT;
-        if (reader_begin(RD_COUNT, 1u, 2u, now)) {
-            reader.count_ms = now;
+    } else if (now - r->count_ms >= FIFO_COUNT_MS) {
+        r->reg[0] = MPU9250_REG_FIFO_COUNT;
+        if (reader_begin(r, RD_COUNT, 1u, 2u, now)) {
+            r->count_ms = now;
         }
     }
 }
@@ -222,7 +234,9 @@ static void reader_step(uint32_t now)
 static NOINLINE void serve_sensor(void)
 {
     wdt_kick();
-    reader_step(timebase_ms());
+    reader_t *r = &reader;
+    OPAQUE(r);
+    reader_step(r, timebase_ms());
 }
 
 /* Everything but the display: the sensor, serial input, the window's work, the records. */

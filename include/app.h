@@ -52,8 +52,12 @@ typedef struct {
     mpu9250_raw_t raw;         /**< last sample, chip frames */
     /** Correction window: raw accelerometer and gyro sums over APP_WINDOW samples (integers:
      *  4 additions per sample). Their means, calibrated, feed the records, the gyro-only angles
-     *  and the filter's correction; only the gyro's prediction runs at every sample. */
-    int32_t win[6];
+     *  and the filter's correction; only the gyro's prediction runs at every sample.
+     *  win[6..8]: the gyro sums of the samples since the last prediction (APP_PREDICT_N).
+     *  gyr_k and gyr_o follow: the prediction reaches them from win[6..8] by displacement. */
+    int32_t win[9];
+    float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
+    float gyr_o[3];            /**< minus the calibrated bias as a half angle per prediction */
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
     uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
@@ -75,10 +79,7 @@ typedef struct {
     uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
     float gyr_q[4];            /**< gyro-only attitude by integration (eqs. 11-12), q(body->NED) */
     bool gyr_started;          /**< integration initialised from the accelerometer and mag */
-    float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
-    float gyr_o[3];            /**< minus the calibrated bias as a half angle per prediction */
-    int16_t gyr_pair[3];       /**< the first raw gyro sample of a prediction's pair */
-    uint8_t pair_n;            /**< samples in gyr_pair (0 or 1) */
+    uint8_t pair_n;            /**< samples in win[6..8] (0 .. APP_PREDICT_N - 1) */
     fusion_t fus;              /**< the fused attitude */
     calp_t calp;               /**< the running calibration procedure, if any */
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */

@@ -13,6 +13,14 @@
 #include "sensor_angles.h"
 #include "term.h"
 
+/* A pointer gcc may not take for a known address (see src/cal_proc.c): through it a field is
+ * a 2-byte ldd/std instead of a 4-byte lds/sts at the global's address. */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
+
 #ifndef FW_VERSION
 #define FW_VERSION "0.0.0"
 #endif
@@ -62,7 +70,7 @@ static cal_status_t status_of(cal_store_status_t st, const calib_t *c)
     return (st == CAL_STORE_LOADED && c->flags != 0u) ? CAL_LOADED : CAL_NONE;
 }
 
-static void rec_clear(app_t *app)
+static NOINLINE void rec_clear(app_t *app)
 {
     for (uint8_t i = 0u; i < 9u; i++) {
         app->rec[i] = 0.0f;
@@ -515,6 +523,12 @@ static void feed_line(app_t *app, uint8_t byte)
     }
 }
 
+/* The duration of n samples, s (one copy of the conversion and the division). */
+static NOINLINE float seconds(uint8_t n)
+{
+    return (float)n / (float)APP_SAMPLE_HZ;
+}
+
 /* Gyro-only angles: the Euler-angle rates of eq. 11-12 integrated at 100 Hz from the mean body
  * rate of a window (the trigonometry at 1 kHz would take a third of the CPU). Near pitch +-90
  * the rates blow up: that is the failure of this estimate the paper shows. */
@@ -524,8 +538,9 @@ static void feed_line(app_t *app, uint8_t byte)
 static NOINLINE void gyro_integrate(app_t *app, float dt)
 {
     float h[3];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        h[i] = app->gyro_dps[i] * (0.5f * 0.01745329252f) * dt;
+    memcpy(h, app->gyro_dps, sizeof h);
+    for (float *p = h; p < &h[3]; p++) {
+        *p = *p * (0.5f * 0.01745329252f) * dt;
     }
     quat_turn(app->gyr_q, h);
     if (!quat_normalise(app->gyr_q)) {
@@ -533,7 +548,7 @@ static NOINLINE void gyro_integrate(app_t *app, float dt)
     }
 }
 
-static float heading_of(const app_t *app, const float *mag, float roll, float pitch)
+static NOINLINE float heading_of(const app_t *app, const float *mag, float roll, float pitch)
 {
     return app->dev->has_mag ?
         angles_wrap360(angles_mag_heading(mag, roll, pitch) + app->calib.decl_deg) : 0.0f;
@@ -595,18 +610,24 @@ static NOINLINE void rec_add(app_t *app, uint8_t first, const float *src, uint8_
     }
 }
 
+/* The last sample's accelerometer (v[0..2]) and gyro (v[3..5]), body frame, uncalibrated: for
+ * the calibration procedures and the MotionCal record. */
+static NOINLINE void raw_body(const app_t *app, float v[6])
+{
+    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, v);
+    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, &v[3]);
+}
+
 /* Feed the running procedure (it works on uncalibrated values) and store what it produces. */
 static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
 {
-    float acc[3];   /* not app->accel_mps2: a finished window's means may wait there */
-    float gyr[3];
-    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, acc);
-    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, gyr);
+    float v[6];     /* not app->accel_mps2: a finished window's means may wait there */
+    raw_body(app, v);
     if (mag_ok) {
         calp_feed_mag(&app->calp, app->raw.mag);
     }
     calib_t *next = calp_result(&app->calp);
-    const calp_event_t ev = calp_feed(&app->calp, acc, gyr, now_ms, &app->calib, next);
+    const calp_event_t ev = calp_feed(&app->calp, v, &v[3], now_ms, &app->calib, next);
     if (ev == CALP_DONE && save(app, next)) {
         app->cal = CAL_LOADED;
     }
@@ -621,7 +642,7 @@ static NOINLINE void window_take(app_t *app)
     const uint8_t n = app->win_n;
     imu_accel_mean_mps2(app->win, n, dev->cfg.accel_fs, app->accel_mps2);
     imu_gyro_mean_dps(&app->win[3], n, dev->cfg.gyro_fs, app->gyro_dps);
-    memset(app->win, 0, sizeof app->win);
+    memset(app->win, 0, 6u * sizeof app->win[0]);   /* not the prediction's sums */
     app->win_took = n;
     app->win_n = 0u;
     app->win_ready = (uint8_t)(APP_WIN_READY | (app->win_mag ? APP_WIN_MAG : 0u));
@@ -645,7 +666,6 @@ static NOINLINE void window_done(app_t *app)
     if (dev->has_mag && !app->have_mag) {
         return;  /* both start where the compass says: wait for its first sample */
     }
-    const float dt = (float)app->win_took / (float)APP_SAMPLE_HZ;
     app->corr_samples = (uint8_t)(app->corr_samples + app->win_took);
     if (!app->gyr_started) {
         /* start where the accelerometer and the compass say the board is */
@@ -655,18 +675,22 @@ static NOINLINE void window_done(app_t *app)
         quat_from_euler(app->gyr_q, e);
         app->gyr_started = true;
     } else {
-        gyro_integrate(app, dt);
+        gyro_integrate(app, seconds(app->win_took));
     }
     /* the correction every APP_CORRECT_EVERY windows, on the last window's means and with the
      * field if one came since the last correction */
-    app->corr_mag = app->corr_mag || win_mag;
+    if (win_mag) {
+        app->corr_mag = true;
+    }
     if (++app->corr_n < APP_CORRECT_EVERY) {
         return;
     }
     PROFILE_MARK(PROFILE_CORRECT);
-    fusion_correct(&app->fus, app->gyro_dps, app->accel_mps2,
-                   (app->corr_mag && dev->has_mag) ? app->mag_ut : 0,
-                   (float)app->corr_samples / (float)APP_SAMPLE_HZ,
+    fusion_t *fus = &app->fus;
+    OPAQUE(fus);
+    fusion_correct(fus, app->gyro_dps, app->accel_mps2,
+                   app->corr_mag ? app->mag_ut : 0,   /* (only ever set with a magnetometer) */
+                   seconds(app->corr_samples),
                    (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
     PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
     app->corr_n = 0u;
@@ -675,44 +699,62 @@ static NOINLINE void window_done(app_t *app)
     gyro_constants(app);
 }
 
-void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
+/* The filter's prediction from the gyro sums of a pair of samples (app->win[6..8], cleared
+ * here); pointer walks: the indexed form kept five pointers live and spilled them. */
+static void predict(app_t *app)
+{
+    PROFILE_MARK(PROFILE_PREDICT);
+    float h[3];
+    float *d = h;
+    int32_t *sum = &app->win[6];
+    const float *k = app->gyr_k;
+    const float *o = app->gyr_o;
+    for (uint8_t n = 3u; n != 0u; n--) {
+        *d++ = (float)*sum * *k++ + *o++;
+        *sum++ = 0;
+    }
+    fusion_predict(&app->fus, h);
+    PROFILE_MARK(PROFILE_PREDICT | PROFILE_END);
+}
+
+NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
 {
     const mpu9250_t *dev = app->dev;
     app->raw = *raw;
     app->last_ms = now_ms;
-    /* every APP_PREDICT_N samples: the prediction from their gyro sum; every sample: the
-     * window sums */
     PROFILE_MARK(PROFILE_SAMPLE);
-    if (app->pair_n == 0u) {
-        memcpy(app->gyr_pair, raw->gyro, sizeof app->gyr_pair);
-        app->pair_n = 1u;
-    } else {
-        app->pair_n = 0u;
-        PROFILE_MARK(PROFILE_PREDICT);
-        float h[3];
-        for (uint8_t i = 0u; i < 3u; i++) {
-            const int32_t sum = (int32_t)raw->gyro[i] + app->gyr_pair[i];
-            h[i] = (float)sum * app->gyr_k[i] + app->gyr_o[i];
+    /* every sample: the window sums and the prediction's gyro sums; every APP_PREDICT_N
+     * samples: the prediction */
+    {
+        /* win[0..2] += accel, win[3..5] and win[6..8] += gyro: one walk over the nine sums */
+        int32_t *w = app->win;
+        const int16_t *src = raw->accel;
+        for (uint8_t n = 0u; n < 9u; n++) {
+            if (n == 3u || n == 6u) {
+                src = raw->gyro;
+            }
+            *w++ += *src++;
         }
-        fusion_predict(&app->fus, h);
-        PROFILE_MARK(PROFILE_PREDICT | PROFILE_END);
     }
-    for (uint8_t i = 0u; i < 3u; i++) {
-        app->win[i] += raw->accel[i];
-        app->win[3u + i] += raw->gyro[i];
+    if (++app->pair_n >= APP_PREDICT_N) {
+        app->pair_n = 0u;
+        predict(app);
     }
-    const bool mag_ok = dev->has_mag && raw->mag_new && !raw->mag_overflow;
+    /* APP_CAL_SAMPLE, and APP_CAL_MAG with a valid new field sample */
+    uint8_t got = APP_CAL_SAMPLE;
+    if (dev->has_mag && raw->mag_new && !raw->mag_overflow) {
+        got = APP_CAL_SAMPLE | APP_CAL_MAG;
+    }
     if (calp_is_running(&app->calp)) {
         /* fed from app_tick() with the latest sample: a procedure's steps (the fit's solve,
          * its messages) need more stack than the sample path has (it may run inside a
          * display transfer) */
-        app->cal_pending = (uint8_t)(app->cal_pending | APP_CAL_SAMPLE |
-                                     (mag_ok ? APP_CAL_MAG : 0u));
+        app->cal_pending = (uint8_t)(app->cal_pending | got);
     }
-    if (mag_ok) {
+    if ((got & APP_CAL_MAG) != 0u) {
         imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
-        memcpy(app->mag_ut, app->mag_uncal_ut, sizeof app->mag_ut);
-        calib_apply_mag(&app->calib, app->mag_ut);
+        /* calib_apply_mag(), from the uncalibrated copy */
+        calib_apply(app->calib.mag_offset_ut, app->calib.mag_m, app->mag_uncal_ut, app->mag_ut);
         rec_add(app, 6u, app->mag_ut, 3u);
         app->rec_mag_n++;
         app->have_mag = true;
@@ -754,33 +796,48 @@ static NOINLINE void record_raw(const app_t *app)
     term_eol();
 }
 
-/* v k rounded to the nearest integer, clamped to +-2e9 (NaN gives 0): one copy for the
- * MotionCal record and the compass view */
+/* v k rounded to the nearest integer (halves away from zero), clamped to +-2e9 (NaN gives 0):
+ * one copy for the MotionCal record and the compass view. The range test and the sign are read
+ * from the float's bits (|v| > 2e9 or NaN: the magnitude bits above those of 2e9; NaN: above
+ * those of infinity), as the float comparisons would decide them, without their calls. */
 static NOINLINE int32_t round_scaled(float v, float k)
 {
-    v *= k;
-    if (!(v <= 2.0e9f && v >= -2.0e9f)) {
-        v = (v > 0.0f) ? 2.0e9f : ((v < 0.0f) ? -2.0e9f : 0.0f);
+    union {
+        float f;
+        uint32_t u;
+    } b;
+    b.f = v * k;
+    const bool neg = (b.u & 0x80000000u) != 0u;
+    const uint32_t mag = b.u & 0x7FFFFFFFu;
+    if (mag > 0x4EEE6B28u) {            /* the bits of 2e9f */
+        if (mag > 0x7F800000u) {        /* NaN */
+            return 0;
+        }
+        return neg ? -2000000000L : 2000000000L;
     }
-    return (int32_t)(v < 0.0f ? v - 0.5f : v + 0.5f);
+    /* + or - 0.5 with v's sign (-0 gives -0.5, truncated to 0 as well) */
+    union {
+        float f;
+        uint32_t u;
+    } half;
+    half.u = 0x3F000000u | (b.u & 0x80000000u);
+    return (int32_t)(b.f + half.f);
 }
 
 /* MotionCal's Raw: line: accel 8192 per g, gyro 16 per deg/s, mag 10 per uT, body frame,
  * uncalibrated (MotionCal fits the raw data itself). */
 static NOINLINE void record_motioncal(const app_t *app)
 {
-    float acc[3];
-    float gyr[3];
-    imu_accel_body_mps2(app->raw.accel, app->dev->cfg.accel_fs, acc);
-    imu_gyro_body_dps(app->raw.gyro, app->dev->cfg.gyro_fs, gyr);
+    float v[9];
+    raw_body(app, v);
+    memcpy(&v[6], app->mag_uncal_ut, sizeof app->mag_uncal_ut);
     static const float SCALE[3] PROGMEM = { 8192.0f / IMU_G_MPS2, 16.0f, 10.0f };
-    const float *src[3] = { acc, gyr, app->mag_uncal_ut };
     term_puts_P(PSTR("Raw:"));
     for (uint8_t i = 0u; i < 9u; i++) {
         if (i > 0u) {
             term_putc(',');
         }
-        term_i32(round_scaled(src[i / 3u][i % 3u], PGM_READ_FLOAT(&SCALE[i / 3u])));
+        term_i32(round_scaled(v[i], PGM_READ_FLOAT(&SCALE[i / 3u])));
     }
     term_eol();
 }
@@ -855,7 +912,11 @@ static NOINLINE void record_angles(const app_t *app, bool sensors)
 
 bool app_sample_room(const app_t *app, uint8_t n)
 {
-    return app->win_ready == 0u || app->win_n + n <= APP_WINDOW_MAX;
+    if (app->win_ready == 0u) {
+        return true;
+    }
+    /* 8-bit: win_n <= APP_WINDOW_MAX, and n is a transfer's samples (a few) */
+    return (uint8_t)(app->win_n + n) <= APP_WINDOW_MAX;
 }
 
 void app_tick(app_t *app, uint32_t now_ms)
