@@ -65,4 +65,10 @@ typedef struct {
  */
 void compass_scene(gfx_page_t *pg, const compass_view_t *v);
 
+/**
+ * @brief gfx_text_P() at scale 1 with the position in bytes (the screens' fixed texts share
+ * this one call: each caller then loads three bytes less).
+ */
+void compass_text_P(gfx_page_t *pg, uint8_t x, uint8_t y, const char *s);
+
 #endif /* COMPASS_H */

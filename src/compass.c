@@ -46,6 +46,11 @@ static int16_t polar(uint16_t a_d10, uint8_t r)
     return neg ? (int16_t)-m : m;
 }
 
+NOINLINE void compass_text_P(gfx_page_t *pg, uint8_t x, uint8_t y, const char *s)
+{
+    gfx_text_draw(pg, x, y, s, 1u | GFX_TEXT_FLASH);
+}
+
 /* Decimal digits of m written backwards, ending just before p, at least min_digits of them
  * (zero-padded); returns the first character. Building from the end needs no length pass. */
 static NOINLINE char *digits_before(char *p, uint16_t m, uint8_t min_digits)
@@ -78,22 +83,30 @@ static void angle_line(gfx_page_t *pg, int16_t y, const char *label_P, int16_t v
     if (v < 0) {
         *--p = '-';
     }
-    gfx_text_P(pg, COMPASS_PANEL_X, y, label_P, 1u);
+    compass_text_P(pg, COMPASS_PANEL_X, (uint8_t)y, label_P);
     gfx_text(pg, (int16_t)(GFX_WIDTH - GFX_FONT_ADVANCE * (end - p)), y, p, 1u);
 }
 
 static void status_marks(gfx_page_t *pg, uint8_t flags)
 {
-    gfx_text_P(pg, COMPASS_PANEL_X, COMPASS_STATUS_Y,
-               ((flags & COMPASS_CAL) != 0u) ? PSTR("CAL") : PSTR("UNCAL"), 1u);
+    /* the marks and the fault's inverted cell (8 rows from a page boundary) lie in one page:
+     * the other pages skip the calls, which would draw nothing there */
+#if (COMPASS_STATUS_Y % GFX_PAGE_ROWS) != 0
+#error "status marks must start on a page boundary"
+#endif
+    if (pg->page != (uint8_t)(COMPASS_STATUS_Y / GFX_PAGE_ROWS)) {
+        return;
+    }
+    compass_text_P(pg, COMPASS_PANEL_X, COMPASS_STATUS_Y,
+                   ((flags & COMPASS_CAL) != 0u) ? PSTR("CAL") : PSTR("UNCAL"));
     if ((flags & COMPASS_FAULT) != 0u) {
         /* white on black: a fault is the one mark that must catch the eye */
-        gfx_text_P(pg, COMPASS_FAULT_X, COMPASS_STATUS_Y, PSTR("!"), 1u);
+        compass_text_P(pg, COMPASS_FAULT_X, COMPASS_STATUS_Y, PSTR("!"));
         gfx_invert_rect(pg, COMPASS_FAULT_X - 1, COMPASS_STATUS_Y, GFX_FONT_W + 2,
                         GFX_FONT_H + 1);
     }
     if ((flags & COMPASS_STREAM) != 0u) {
-        gfx_text_P(pg, COMPASS_STREAM_X, COMPASS_STATUS_Y, PSTR("S"), 1u);
+        compass_text_P(pg, COMPASS_STREAM_X, COMPASS_STATUS_Y, PSTR("S"));
     }
 }
 
@@ -142,7 +155,7 @@ void compass_scene(gfx_page_t *pg, const compass_view_t *v)
         buf[3] = '\0';
         gfx_text(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, digits_before(&buf[3], deg, 3u),
                  COMPASS_HDG_SCALE);
-        gfx_text_P(pg, COMPASS_DEG_X, COMPASS_HDG_Y, PSTR(GFX_STR_DEGREE), 1u);
+        compass_text_P(pg, COMPASS_DEG_X, COMPASS_HDG_Y, PSTR(GFX_STR_DEGREE));
     }
     angle_line(pg, COMPASS_ROLL_Y, PSTR("R"), v->roll_d10);
     angle_line(pg, COMPASS_PITCH_Y, PSTR("P"), v->pitch_d10);

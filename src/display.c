@@ -95,19 +95,19 @@ static void scene_boot(gfx_page_t *pg, const void *arg)
     /* the labels are 3 characters and a space: every value starts at column 24 */
     static const char LABELS[] PROGMEM = "IMU\0MAG\0CAL";
     static const char CAL_TEXT[] PROGMEM = "none\0loaded\0invalid";
-    gfx_text_P(pg, 0, 0, PSTR("marg-firmware"), 1u);
-    gfx_text_P(pg, 86, 0, PSTR(FW_VERSION), 1u);
+    compass_text_P(pg, 0u, 0u, PSTR("marg-firmware"));
+    compass_text_P(pg, 86u, 0u, PSTR(FW_VERSION));
     gfx_hline(pg, 0, 10, GFX_WIDTH, true);
     for (uint8_t i = 0u; i < 3u; i++) {
-        const int16_t y = (int16_t)(16 + 12 * i);
+        const uint8_t y = (uint8_t)(16u + 12u * i);
         const char *value = (i == 0u) ? mpu9250_imu_name_P(imu->imu)
                             : (i == 1u) ? (imu->has_mag ? PSTR("ak8963") : CAL_TEXT)
                                         : nth_P(CAL_TEXT, (uint8_t)info->cal);
-        gfx_text_P(pg, 0, y, &LABELS[4u * i], 1u);
-        gfx_text_P(pg, 4 * GFX_FONT_ADVANCE, y, value, 1u);
+        compass_text_P(pg, 0u, y, &LABELS[4u * i]);
+        compass_text_P(pg, 4u * GFX_FONT_ADVANCE, y, value);
     }
     if (imu->imu == IMU_NONE) {
-        gfx_text_P(pg, 0, 54, PSTR("check wiring"), 1u);
+        compass_text_P(pg, 0u, 54u, PSTR("check wiring"));
     }
 }
 
@@ -117,17 +117,17 @@ static void scene_cal(gfx_page_t *pg, const void *arg)
     static const char TITLE[] PROGMEM = "CAL GYRO\0CAL ACCEL\0CAL MAG";
     static const char HINT[] PROGMEM = "keep still\0each face still\0tumble";
     const uint8_t s = (uint8_t)((uint8_t)(p->sensor - 1u) % 3u);
-    gfx_text_P(pg, 0, 0, nth_P(TITLE, s), 1u);
-    gfx_text_P(pg, 0, 20, nth_P(HINT, s), 1u);
+    compass_text_P(pg, 0u, 0u, nth_P(TITLE, s));
+    compass_text_P(pg, 0u, 20u, nth_P(HINT, s));
     if (p->sensor == CALP_ACCEL) {
         /* "left" and the faces still to take, each after a space */
-        int16_t x = 4 * GFX_FONT_ADVANCE;
-        gfx_text_P(pg, 0, 36, PSTR("left"), 1u);
+        uint8_t x = 4u * GFX_FONT_ADVANCE;
+        compass_text_P(pg, 0u, 36u, PSTR("left"));
         uint8_t bit = 1u;
         for (uint8_t f = 0u; f < 6u; f++, bit = (uint8_t)(bit << 1)) {
             if ((p->progress & bit) == 0u) {
-                gfx_text_P(pg, (int16_t)(x + GFX_FONT_ADVANCE), 36, calp_face_name_P(f), 1u);
-                x = (int16_t)(x + 3 * GFX_FONT_ADVANCE);
+                compass_text_P(pg, (uint8_t)(x + GFX_FONT_ADVANCE), 36u, calp_face_name_P(f));
+                x = (uint8_t)(x + 3u * GFX_FONT_ADVANCE);
             }
         }
     } else if (p->sensor == CALP_MAG) {

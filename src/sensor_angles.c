@@ -45,13 +45,15 @@ float angles_wrap360(float deg)
      * interval stays half-open */
     for (;;) {
         const int32_t b = bits_of(deg);
+        float step;   /* one addition call: x - 360 is x + (-360), bit for bit */
         if (b >= BITS_360) {
-            deg -= 360.0f;
+            step = -360.0f;
         } else if (b < 0 && b != INT32_MIN) {
-            deg += 360.0f;   /* negative; -0 (INT32_MIN) stays, as -0 < 0 is false */
+            step = 360.0f;   /* negative; -0 (INT32_MIN) stays, as -0 < 0 is false */
         } else {
             return deg;
         }
+        deg += step;
     }
 }
 

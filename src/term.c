@@ -98,15 +98,15 @@ void term_fixed(float v, uint8_t decimals)
         decimals = 4u;
     }
     /* keep mag * scale inside uint32 (big values print with fewer decimals than asked) */
-    float scale;
+    float scaled;
     for (;;) {
-        scale = PGM_READ_FLOAT(&POW10[decimals]);
-        if (decimals == 0u || !(mag * scale > 4.0e9f)) {
+        scaled = mag * PGM_READ_FLOAT(&POW10[decimals]);
+        if (decimals == 0u || !(scaled > 4.0e9f)) {
             break;
         }
         decimals--;
     }
-    const uint32_t n = (uint32_t)(mag * scale + 0.5f);
+    const uint32_t n = (uint32_t)(scaled + 0.5f);
     if (neg && n != 0u) {
         term_putc('-');
     }
