@@ -53,8 +53,8 @@ static display_t display;
 static bool between_pages(void);
 static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
                                  uint8_t *rdata, uint8_t rlen);
-/* The OLED's bus once the firmware runs: its transfers wait by serving the sensor and the
- * serial line (set-up and the calibration screens use the plain blocking bus). */
+/* The OLED's bus once the firmware runs: its transfers wait by serving the sensor (the boot
+ * screen, drawn before, uses the plain blocking bus). */
 static const i2c_bus_t display_bus = { display_transfer, delay_ms_kicking, bus_recover, 0 };
 
 /* The names in the order of reset_cause_t, 9 bytes apart. */
@@ -321,6 +321,10 @@ static NOINLINE void setup(void)
 static NOINLINE void setup_screen(void)
 {
     display_show_boot(&display, &imu, app.cal);
+    /* from now on the OLED's transfers serve the sensor while they wait (the calibration
+     * screens too), and a compass frame serves everything between its pages */
+    display.bus = &display_bus;
+    display.between_pages = between_pages;
 
     /* Data-ready: wait a little for the first INT edges; none means the line is not wired. */
     if (imu.imu != IMU_NONE) {
@@ -361,12 +365,9 @@ static NOINLINE void loop_once(void)
             frame_ms = now + BOARD_FRAME_MS;
             compass_view_t view;
             app_compass_view(&app, &view);
-            display.bus = &display_bus;
-            display.between_pages = between_pages;
             PROFILE_MARK(PROFILE_FRAME);
             display_show_compass(&display, &view);
             PROFILE_MARK(PROFILE_FRAME | PROFILE_END);
-            display.bus = &bus;
         }
         shown = state;
     }
