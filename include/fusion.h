@@ -138,6 +138,9 @@ void quat_turn(float q[4], const float h[3]);
 bool quat_normalise(float q[4]);
 void quat_from_euler(float q[4], const float e_deg[3]);
 void quat_euler(const float q[4], float e_deg[3]);
+/** q from one sample: roll and pitch of the specific force acc, yaw the tilt-compensated
+ * heading of mag plus decl_deg, wrapped to [0, 360) (0 when mag is NULL). */
+void quat_from_sample(float q[4], const float acc[3], const float *mag, float decl_deg);
 
 void fusion_gyro_bias(const fusion_t *f, float bias_dps[3]);
 

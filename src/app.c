@@ -669,10 +669,8 @@ static NOINLINE void window_done(app_t *app)
     app->corr_samples = (uint8_t)(app->corr_samples + app->win_took);
     if (!app->gyr_started) {
         /* start where the accelerometer and the compass say the board is */
-        float e[3];
-        angles_accel_roll_pitch(app->accel_mps2, &e[0], &e[1]);
-        e[2] = heading_of(app, app->mag_ut, e[0], e[1]);
-        quat_from_euler(app->gyr_q, e);
+        quat_from_sample(app->gyr_q, app->accel_mps2, dev->has_mag ? app->mag_ut : 0,
+                         app->calib.decl_deg);
         app->gyr_started = true;
     } else {
         gyro_integrate(app, seconds(app->win_took));

@@ -311,15 +311,23 @@ void quat_from_euler(float q[4], const float e_deg[3])
 
 /*
  * Attitude straight from one sample: roll and pitch from the accelerometer (paper eqs. 6-7),
- * yaw from the tilt-compensated compass (eqs. 13-14; 0 without a field), then the ZYX
- * quaternion of those angles. The same estimators as the sensors record, and no new code.
+ * yaw from the tilt-compensated compass (eqs. 13-14) plus decl_deg, wrapped (0 without a
+ * field), then the ZYX quaternion of those angles. The same estimators as the sensors record,
+ * and no new code; shared by the filter's start and the gyro-only integration's.
  */
-static void init_from_sample(fusion_t *f, float *b, bool mag)
+NOINLINE void quat_from_sample(float q[4], const float acc[3], const float *mag, float decl_deg)
 {
     float e[3];
-    angles_accel_roll_pitch(&b[AX - FVM_SPLIT], &e[0], &e[1]);
-    e[2] = mag ? angles_mag_heading(&b[MX - FVM_SPLIT], e[0], e[1]) : 0.0f;
-    quat_from_euler(f->q, e);
+    angles_accel_roll_pitch(acc, &e[0], &e[1]);
+    e[2] = (mag != NULL) ?
+        angles_wrap360(angles_mag_heading(mag, e[0], e[1]) + decl_deg) : 0.0f;
+    quat_from_euler(q, e);
+}
+
+static void init_from_sample(fusion_t *f, float *b, bool mag)
+{
+    /* the heading is in [0, 360) already: + 0 and the wrap leave it (but for -0, now +0) */
+    quat_from_sample(f->q, &b[AX - FVM_SPLIT], mag ? &b[MX - FVM_SPLIT] : NULL, 0.0f);
     f->flags |= FUSION_FLAG_INIT;
 }
 
@@ -596,17 +604,23 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     if (mag_ok && !mag_used) {
         fl |= FUSION_FLAG_MAG_REJECTED;
     }
-    const bool integrate = !start && fbits(f->still_t) >= fbits(FUSION_STILL_S) &&
-                           (acc_used || mag_used);
-    if (integrate) {
-        fl |= FUSION_FLAG_STILL;
+    /* the feedback the next predictions add: bias integral (while still) plus the gains */
+    const float *gains = GAINS[0];
+    float *ki2 = &b[KI2 - FVM_SPLIT];   /* P_FEEDBACK: times 2 FUSION_KI */
+    float *dt_start = &b[DT_START - FVM_SPLIT];   /* time_s += this */
+    *dt_start = dt_s;
+    *ki2 = 0.0f;
+    if (!start) {
+        gains = GAINS[1];
+        *dt_start = 0.0f;
+        if (fbits(f->still_t) >= fbits(FUSION_STILL_S) && (acc_used || mag_used)) {
+            fl |= FUSION_FLAG_STILL;
+            *ki2 = dt_s;
+        }
     }
     f->flags = fl;
-    /* the feedback the next predictions add: bias integral (while still) plus the gains */
-    memcpy_P(&b[KA - FVM_SPLIT], GAINS[start ? 0 : 1], sizeof GAINS[0]);
-    b[KI2 - FVM_SPLIT] = integrate ? dt_s : 0.0f;   /* P_FEEDBACK: times 2 FUSION_KI */
+    memcpy_P(&b[KA - FVM_SPLIT], gains, sizeof GAINS[0]);
     b[HALF - FVM_SPLIT] = sample_dt_s;               /* P_FEEDBACK: halved */
-    b[DT_START - FVM_SPLIT] = start ? dt_s : 0.0f;   /* time_s += this */
     (void)run(P_FEEDBACK, f, b);
 }
 

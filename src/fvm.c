@@ -9,6 +9,7 @@
 #include "fvm.h"
 
 #include <math.h>
+#include <stdbool.h>
 
 #include "pgm.h"
 
@@ -34,6 +35,18 @@ static const float K[FVM_K_COUNT_ - FVM_K_0] PROGMEM = {
     0.0f, 1.0f, 0.5f, 2.0f, 0.01745329252f, 57.29577951f
 };
 
+/* Register i of op (its low six bits): a[i] below FVM_SPLIT, else b[i - FVM_SPLIT]. */
+static float *fvm_reg(uint8_t op, float *a, float *b)
+{
+    uint8_t i = (uint8_t)(op & 0x3Fu);
+    float *base = a;
+    if (i >= FVM_SPLIT) {
+        base = b;
+        i = (uint8_t)(i - FVM_SPLIT);
+    }
+    return base + i;
+}
+
 uint8_t fvm_run(const uint8_t *prog, float *a, float *b)
 {
     uint8_t flags = 0u;
@@ -45,14 +58,13 @@ uint8_t fvm_run(const uint8_t *prog, float *a, float *b)
     unsigned depth = 0u;   /* values on the stack, the top included */
 #endif
     for (;;) {
-        const uint8_t op = PGM_READ_U8(prog);
+        uint8_t op = PGM_READ_U8(prog);
         prog++;
 #ifndef __AVR__
         pc++;
 #endif
-        if (op < 0x80u) {
-            const uint8_t i = (uint8_t)(op & 0x3Fu);
-            float *r = (i < FVM_SPLIT) ? &a[i] : &b[i - FVM_SPLIT];
+        if (op < 0x80u) {   /* a register */
+            float *const r = fvm_reg(op, a, b);
             if ((op & 0x40u) != 0u) {
                 FVM_CHECK(depth > 0u, "store from an empty stack");
                 FVM_DEPTH_ADD(-1);
@@ -66,72 +78,70 @@ uint8_t fvm_run(const uint8_t *prog, float *a, float *b)
             }
             continue;
         }
-        if (op < FVM_ADD) {
-            FVM_CHECK(op < FVM_K_COUNT_, "unknown constant");
+        if (op < FVM_ADD || op == FVM_DUP) {   /* a constant, the top */
+            FVM_CHECK(op < FVM_K_COUNT_ || op >= FVM_ADD, "unknown constant");
             FVM_CHECK(depth < FVM_DEPTH, "stack overflow");
             FVM_DEPTH_ADD(1);
             *sp++ = tos;
-            tos = PGM_READ_FLOAT(&K[op - FVM_K_0]);
+            if (op < FVM_ADD) {
+                tos = PGM_READ_FLOAT(&K[op - FVM_K_0]);
+            }
             continue;
         }
         if (op == FVM_END) {
             return flags;
         }
         FVM_CHECK(depth > 0u, "operator on an empty stack");
-        switch (op) {
-        case FVM_NEG:
+        if (op == FVM_NEG) {
             tos = -tos;
             continue;
-        case FVM_SQRT:
+        }
+        if (op == FVM_SQRT) {
             tos = (float)sqrtf(tos);
             continue;
-        case FVM_ABS:
-            tos = (tos < 0.0f) ? -tos : tos;
+        }
+        if (op == FVM_ABS) {
+            if (0.0f > tos) {
+                tos = -tos;
+            }
             continue;
-        case FVM_DUP:
-            FVM_CHECK(depth < FVM_DEPTH, "stack overflow");
-            FVM_DEPTH_ADD(1);
-            *sp++ = tos;
-            continue;
-        default:
-            break;
         }
         /* binary: x = the value below the top, y = tos */
         FVM_CHECK(depth > 1u, "binary operator on one value");
         FVM_DEPTH_ADD(-1);
         const float x = *--sp;
-        switch (op) {
-        case FVM_ADD:
+        if (op == FVM_SUB) {
+            tos = -tos;   /* x - y is x + (-y), bit for bit */
+            op = FVM_ADD;
+        }
+        if (op == FVM_ADD) {
             tos = x + tos;
-            break;
-        case FVM_SUB:
-            tos = x - tos;
-            break;
-        case FVM_MUL:
+        } else if (op == FVM_MUL) {
             tos = x * tos;
-            break;
-        case FVM_DIV:
+        } else if (op == FVM_DIV) {
             tos = x / tos;
-            break;
-        case FVM_SWAP:
+        } else if (op == FVM_SWAP) {
             FVM_DEPTH_ADD(1);
             *sp++ = tos;
             tos = x;
-            break;
-        case FVM_MIN:
-            tos = (tos < x) ? tos : x;
-            break;
-        case FVM_MAX:
-            tos = (tos > x) ? tos : x;
-            break;
-        case FVM_GT:
-            FVM_DEPTH_ADD(-1);
-            flags = (uint8_t)((flags << 1) | ((x > tos) ? 1u : 0u));
-            tos = *--sp;
-            break;
-        default:
-            FVM_CHECK(0, "unknown operator");
-            break;
+        } else {
+            /* MIN: (x > y) ? y : x, MAX: (y > x) ? y : x, GT: the flag x > y (all false for
+             * a NaN) */
+            FVM_CHECK(op <= FVM_GT, "unknown operator");
+            float p = x;
+            float q = tos;
+            if (op == FVM_MAX) {
+                p = tos;
+                q = x;
+            }
+            const bool gt = p > q;
+            if (op == FVM_GT) {
+                FVM_DEPTH_ADD(-1);
+                flags = (uint8_t)((flags << 1) | (gt ? 1u : 0u));
+                tos = *--sp;
+            } else if (!gt) {
+                tos = x;
+            }
         }
     }
 }
