@@ -107,15 +107,21 @@ static void block_reset(calp_block_t *b, uint32_t now_ms)
     b->start_ms = now_ms;
 }
 
+/* sums_reset() and begin() clear runs of calp_t's fields with one memset each */
+typedef char calp_runs_check[(offsetof(calp_t, progress) < offsetof(calp_t, start_ms) &&
+                              offsetof(calp_t, start_ms) < offsetof(calp_t, blk) &&
+                              offsetof(calp_t, blk) < offsetof(calp_t, still_blocks) &&
+                              offsetof(calp_t, still_blocks) < offsetof(calp_t, prompted) &&
+                              offsetof(calp_t, prompted) < offsetof(calp_t, acc_sum) &&
+                              offsetof(calp_t, acc_sum) < offsetof(calp_t, gyr_sum) &&
+                              offsetof(calp_t, gyr_sum) < offsetof(calp_t, sum_n)) ? 1 : -1];
+
 static void sums_reset(calp_t *p)
 {
-    for (uint8_t i = 0u; i < 3u; i++) {
-        p->acc_sum[i] = 0.0f;
-        p->gyr_sum[i] = 0.0f;
-    }
-    p->sum_n = 0u;
-    p->still_blocks = 0u;
-    p->prompted = false;
+    /* still_blocks, prompted, acc_sum, gyr_sum and sum_n lie one after the other (0.0f is
+     * all-zero bits) */
+    memset(&p->still_blocks, 0, offsetof(calp_t, sum_n) + sizeof p->sum_n -
+                                offsetof(calp_t, still_blocks));
 }
 
 void calp_init(calp_t *p)
@@ -172,11 +178,11 @@ static uint8_t popcount6(uint8_t v)
 static void begin(calp_t *p, calp_sensor_t s, uint32_t now_ms)
 {
     p->sensor = s;
-    p->progress = 0u;
+    /* progress, the block (its previous means too: unused until have_prev) and the sums */
+    memset(&p->progress, 0, offsetof(calp_t, sum_n) + sizeof p->sum_n -
+                            offsetof(calp_t, progress));
     p->start_ms = now_ms;
-    p->blk.have_prev = false;
-    block_reset(&p->blk, now_ms);
-    sums_reset(p);
+    p->blk.start_ms = now_ms;
     event(s, PSTR("start"));
     term_eol();
     if (s == CALP_GYRO) {
@@ -307,7 +313,7 @@ static NOINLINE void still_mean(const float *sum, uint32_t n, float *out)
 
 /* ------------------------------------------------------------------ gyro */
 
-static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const calib_t *cal,
+static calp_event_t gyro_block(calp_t *p, bool still, uint32_t el_ms, const calib_t *cal,
                                calib_t *out)
 {
     if (!still) {
@@ -315,7 +321,7 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const cal
             say_P(PSTR("Moved: restarting"));
         }
         sums_reset(p);
-    } else if (p->still_blocks * CALP_BLOCK_MS >= CALP_GYRO_STILL_MS) {
+    } else if (p->still_blocks >= CALP_GYRO_STILL_MS / CALP_BLOCK_MS) {
         *out = *cal;
         still_mean(p->gyr_sum, p->sum_n, out->gyro_bias_dps);
         out->flags |= CALIB_HAS_GYRO;
@@ -326,7 +332,7 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t now_ms, const cal
         term_eol();
         return finish(p);
     }
-    if (now_ms - p->start_ms >= CALP_GYRO_TIMEOUT_MS) {
+    if (el_ms >= CALP_GYRO_TIMEOUT_MS) {
         say_P(PSTR("Never still"));
         return fail(p, S_TIMEOUT);
     }
@@ -480,12 +486,12 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
     return finish(p);
 }
 
-static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const calib_t *cal,
+static calp_event_t accel_block(calp_t *p, bool still, uint32_t el_ms, const calib_t *cal,
                                 calib_t *out)
 {
     if (!still) {
         sums_reset(p);
-    } else if (!p->prompted && p->still_blocks * CALP_BLOCK_MS >= CALP_FACE_STILL_MS) {
+    } else if (!p->prompted && p->still_blocks >= CALP_FACE_STILL_MS / CALP_BLOCK_MS) {
         float f[3];
         float off_deg;
         still_mean(p->acc_sum, p->sum_n, f);
@@ -526,7 +532,7 @@ static calp_event_t accel_block(calp_t *p, bool still, uint32_t now_ms, const ca
             term_eol();
         }
     }
-    if (now_ms - p->start_ms >= CALP_ACCEL_TIMEOUT_MS) {
+    if (el_ms >= CALP_ACCEL_TIMEOUT_MS) {
         return fail(p, S_TIMEOUT);
     }
     return CALP_RUNNING;
@@ -580,6 +586,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
     /* the solve ran in the body frame and uT (mag_poll's cfg.frame): on OK the figures are the
      * result */
     const mag_fit_result_t *body = mag_fit_solve_figures(&p->u.mag.area.solve.sv);
+    OPAQUE(body); /* its fields within the short loads' reach of one pointer */
     const mag_fit_result_t *fig = body;
     if (st != MAG_FIT_OK) {
         term_puts_P(PSTR("# Fit refused: "));
@@ -612,7 +619,7 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
 
 /* Out of line: its locals (a config and the 3 x 3 frame) would else enlarge calp_feed's frame
  * past the reach of the short loads. */
-static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t *cal,
+static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t el_ms, const calib_t *cal,
                                       calib_t *out)
 {
     if (p->u.mag.solving) {
@@ -633,7 +640,7 @@ static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t now_ms, const calib_t 
         mag_frame(p->asa, sv->res.w);
         return CALP_RUNNING;
     }
-    if (now_ms - p->start_ms >= CALP_MAG_TIMEOUT_MS) {
+    if (el_ms >= CALP_MAG_TIMEOUT_MS) {
         if (mag_fit_count(&p->u.mag.area.fit) == 0u) {
             say_P(PSTR("No mag data"));
             return fail(p, S_TIMEOUT);
@@ -678,8 +685,10 @@ KEEP_PTR calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3
         }
         return CALP_RUNNING;
     }
+    /* the time since the procedure began, for the timeouts */
+    const uint32_t el_ms = now_ms - p->start_ms;
     if (p->sensor == CALP_MAG) {
-        return mag_poll(p, now_ms, cal, out);
+        return mag_poll(p, el_ms, cal, out);
     }
     calp_block_t *b = &p->blk;
     block_add(b->g_sum, gyr);
@@ -696,6 +705,6 @@ KEEP_PTR calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3
         p->still_blocks++;
     }
     block_reset(b, now_ms);
-    return (p->sensor == CALP_GYRO) ? gyro_block(p, still, now_ms, cal, out)
-                                    : accel_block(p, still, now_ms, cal, out);
+    return (p->sensor == CALP_GYRO) ? gyro_block(p, still, el_ms, cal, out)
+                                    : accel_block(p, still, el_ms, cal, out);
 }

@@ -22,6 +22,7 @@ typedef cal_store_buf_t record_buf_t;
  * the struct starts with them and has no padding between members of one type. Checked here at
  * compile time, on the host and on the AVR alike. */
 typedef char calib_floats_first[(offsetof(calib_t, flags) == 4u * N_VALUES &&
+                                  OFF_FLAGS == OFF_VALUES + offsetof(calib_t, flags) &&
                                   offsetof(calib_t, accel_offset_mps2) == 0u) ? 1 : -1];
 
 NOINLINE void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN])
@@ -30,9 +31,9 @@ NOINLINE void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_ST
     rec[1] = MAGIC1;
     rec[OFF_VERSION] = CAL_STORE_VERSION;
     rec[OFF_SEQ] = seq;
-    /* IEEE-754 single, little-endian: the byte order of both the AVR and x86 hosts */
-    memcpy(&rec[OFF_VALUES], c, 4u * N_VALUES);
-    rec[OFF_FLAGS] = c->flags;
+    /* IEEE-754 single, little-endian: the byte order of both the AVR and x86 hosts; flags
+     * follows the floats in both (checked above) */
+    memcpy(&rec[OFF_VALUES], c, 4u * N_VALUES + 1u);
     const uint16_t crc = crc16_ccitt(0xFFFFu, rec, OFF_CRC);
     rec[OFF_CRC] = (uint8_t)(crc & 0xFFu);
     rec[OFF_CRC + 1u] = (uint8_t)(crc >> 8);
@@ -52,7 +53,7 @@ static bool record_ok(const uint8_t *rec)
         return false;
     }
     const uint16_t crc = crc16_ccitt(0xFFFFu, rec, OFF_CRC);
-    if (rec[OFF_CRC] != (uint8_t)(crc & 0xFFu) || rec[OFF_CRC + 1u] != (uint8_t)(crc >> 8)) {
+    if (crc != (uint16_t)(rec[OFF_CRC] | ((uint16_t)rec[OFF_CRC + 1u] << 8))) {
         return false;
     }
     return calib_is_plausible(record_view(rec));
@@ -60,8 +61,7 @@ static bool record_ok(const uint8_t *rec)
 
 static void record_copy(const uint8_t *rec, calib_t *out)
 {
-    memcpy(out, &rec[OFF_VALUES], 4u * N_VALUES);
-    out->flags = rec[OFF_FLAGS];
+    memcpy(out, &rec[OFF_VALUES], 4u * N_VALUES + 1u); /* the floats, then flags */
 }
 
 bool cal_store_decode(const uint8_t rec[CAL_STORE_RECORD_LEN], calib_t *out, uint8_t *seq)
