@@ -8,6 +8,7 @@
 #include <util/atomic.h>
 
 #include "extint.h"
+#include "status.h"
 
 static volatile bool s_edge;
 static volatile uint16_t s_count;
@@ -23,10 +24,9 @@ void extint_init(void)
     EIMSK &= (uint8_t)~_BV(INT0);
     EICRA = (uint8_t)((EICRA & (uint8_t)~(_BV(ISC01) | _BV(ISC00))) | _BV(ISC01) | _BV(ISC00));
     EIFR = _BV(INTF0);
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        s_edge = false;
-        s_count = 0u;
-    }
+    /* no ISR can interrupt this: INT0 is masked (EIMSK above) */
+    s_edge = false;
+    s_count = 0u;
     EIMSK |= _BV(INT0);
 }
 
@@ -40,7 +40,7 @@ bool extint_take(void)
     return v;
 }
 
-uint16_t extint_count(void)
+NOINLINE uint16_t extint_count(void)
 {
     uint16_t n = 0u;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {

@@ -27,9 +27,7 @@ void timebase_init(void)
     TCCR0A = _BV(WGM01);  /* CTC, TOP = OCR0A */
     OCR0A = TIMEBASE_OCR0A;
     TIFR0 = _BV(OCF0A);   /* a flag is cleared by writing 1 (DS TIFR0) */
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        s_ms = 0u;
-    }
+    s_ms = 0u;  /* no ISR can interrupt this: its interrupt is off (TIMSK0 = 0 above) */
     TIMSK0 = _BV(OCIE0A);
     TCCR0B = (uint8_t)(_BV(CS01) | _BV(CS00));  /* clk / 64 */
 }
@@ -66,8 +64,13 @@ uint32_t timebase_us(void)
 /** True when the tick advances: Timer0 clocked, its interrupt enabled, interrupts on. */
 static bool timebase_is_running(void)
 {
-    return ((TCCR0B & (uint8_t)(_BV(CS02) | _BV(CS01) | _BV(CS00))) != 0u) &&
-           ((TIMSK0 & _BV(OCIE0A)) != 0u) && ((SREG & _BV(SREG_I)) != 0u);
+    if ((TCCR0B & (uint8_t)(_BV(CS02) | _BV(CS01) | _BV(CS00))) == 0u) {
+        return false;
+    }
+    if ((TIMSK0 & _BV(OCIE0A)) == 0u) {
+        return false;
+    }
+    return (SREG & _BV(SREG_I)) != 0u;
 }
 
 void timebase_delay_ms(uint16_t ms)

@@ -65,14 +65,19 @@
 #define TWI_SDA_BIT PINC4
 #define TWI_SCL_BIT PINC5
 
+/* A phase is the status code it expects (TWSR[7:3]) plus flags in bits 2..0, which TWSR's
+ * status never has: TWI_PH_NACK_OK marks the phases whose NACK code (expected + 8) is legal. */
+#define TWI_PH_NACK_OK 0x01u
+
 enum {
     TWI_PH_IDLE = 0,
-    TWI_PH_START,    /**< START requested, expect 0x08 */
-    TWI_PH_RESTART,  /**< repeated START requested, expect 0x10 */
-    TWI_PH_SLA_W,    /**< SLA+W sent, expect 0x18 / 0x20 */
-    TWI_PH_WRITE,    /**< data byte sent, expect 0x28 / 0x30 */
-    TWI_PH_SLA_R,    /**< SLA+R sent, expect 0x40 / 0x48 */
-    TWI_PH_READ      /**< data byte requested, expect 0x50 (more) / 0x58 (last) */
+    TWI_PH_START = TWI_ST_START,                          /**< START requested, expect 0x08 */
+    TWI_PH_RESTART = TWI_ST_RESTART,                      /**< repeated START, expect 0x10 */
+    TWI_PH_SLA_W = TWI_ST_MT_SLA_ACK | TWI_PH_NACK_OK,    /**< SLA+W sent, 0x18 / 0x20 */
+    TWI_PH_WRITE = TWI_ST_MT_DATA_ACK | TWI_PH_NACK_OK,   /**< data byte sent, 0x28 / 0x30 */
+    TWI_PH_SLA_R = TWI_ST_MR_SLA_ACK | TWI_PH_NACK_OK,    /**< SLA+R sent, 0x40 / 0x48 */
+    TWI_PH_READ = TWI_ST_MR_DATA_ACK,     /**< byte requested with ACK (more follow), 0x50 */
+    TWI_PH_READ_LAST = TWI_ST_MR_DATA_NACK /**< last byte requested with NACK, 0x58 */
 };
 
 typedef struct {
@@ -89,25 +94,38 @@ typedef struct {
 
 static volatile twi_state_t s_twi;
 
+/* The state through a pointer gcc cannot fold back into the address: fields are then reached
+ * with a displacement (2 bytes) instead of a 16-bit address (4 bytes). */
+#define TWI_STATE_PTR(t)                                      \
+    __asm__("" : "=b"(t) : "0"(&s_twi))
+
 /** Called with the ISR or with interrupts off only: ends the transfer. */
-static inline __attribute__((always_inline)) void twi_finish(status_t result)
+static inline __attribute__((always_inline)) void twi_finish(twi_state_t *t, status_t result)
 {
-    s_twi.result = result;
-    s_twi.phase = TWI_PH_IDLE;
-    if ((result != STATUS_OK) && (s_twi.errors != UINT16_MAX)) {
-        s_twi.errors++;
+    t->result = result;
+    t->phase = TWI_PH_IDLE;
+    if (result != STATUS_OK) {
+        const uint16_t n = t->errors;
+        if (n != UINT16_MAX) {
+            t->errors = (uint16_t)(n + 1u);
+        }
     }
+}
+
+/** TWI pins as plain inputs without pull-ups: they pull to 5 V, the bus is pulled up to 3.3 V
+ *  (HARDWARE.md 5.4). One bit per statement so each is a single atomic cbi. */
+static inline __attribute__((always_inline)) void twi_pins_release(void)
+{
+    PORTC &= (uint8_t)~_BV(PORTC4);
+    PORTC &= (uint8_t)~_BV(PORTC5);
+    DDRC &= (uint8_t)~_BV(DDC4);
+    DDRC &= (uint8_t)~_BV(DDC5);
 }
 
 void twi_init(void)
 {
     PRR &= (uint8_t)~_BV(PRTWI);
-    /* No internal pull-ups: they pull to 5 V, the bus is pulled up to 3.3 V (HARDWARE.md 5.4).
-     * One bit per statement so each is a single atomic cbi. */
-    PORTC &= (uint8_t)~_BV(PORTC4);
-    PORTC &= (uint8_t)~_BV(PORTC5);
-    DDRC &= (uint8_t)~_BV(DDC4);
-    DDRC &= (uint8_t)~_BV(DDC5);
+    twi_pins_release();
 
     TWCR = 0u;
     TWSR = 0u;  /* TWPS = 0: prescaler 1 */
@@ -117,6 +135,18 @@ void twi_init(void)
     TWCR = TWI_CR_IDLE;
 }
 
+/** TWEN = 0 releases SDA and SCL at once; then a fresh TWI and the transfer ended with
+ *  @p result (a stuck bus or a time-out). */
+static NOINLINE status_t twi_abort(status_t result)
+{
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        TWCR = 0u;
+        twi_init();
+        twi_finish((twi_state_t *)&s_twi, result);
+    }
+    return result;
+}
+
 status_t twi_start(uint8_t addr, const uint8_t *wdata, uint8_t wlen, uint8_t *rdata,
                    uint8_t rlen)
 {
@@ -124,7 +154,9 @@ status_t twi_start(uint8_t addr, const uint8_t *wdata, uint8_t wlen, uint8_t *rd
         ((wlen != 0u) && (wdata == 0)) || ((rlen != 0u) && (rdata == 0))) {
         return STATUS_ARG;
     }
-    if (s_twi.phase != TWI_PH_IDLE) {
+    volatile twi_state_t *t;
+    TWI_STATE_PTR(t);
+    if (t->phase != TWI_PH_IDLE) {
         return STATUS_BUSY;
     }
 
@@ -133,25 +165,20 @@ status_t twi_start(uint8_t addr, const uint8_t *wdata, uint8_t wlen, uint8_t *rd
     while ((TWCR & _BV(TWSTO)) != 0u) {
         if (wait_us == 0u) {
             /* SCL held low by a slave: reset the TWI and report a stuck bus. */
-            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-                TWCR = 0u;
-                twi_init();
-                twi_finish(STATUS_BUS);
-            }
-            return STATUS_BUS;
+            return twi_abort(STATUS_BUS);
         }
         --wait_us;
         _delay_us(1);
     }
 
-    s_twi.wdata = wdata;
-    s_twi.rdata = rdata;
-    s_twi.sla_w = (uint8_t)(addr << 1);
-    s_twi.wlen = wlen;
-    s_twi.rlen = rlen;
-    s_twi.idx = 0u;
-    s_twi.result = STATUS_OK;
-    s_twi.phase = TWI_PH_START;
+    t->wdata = wdata;
+    t->rdata = rdata;
+    t->sla_w = (uint8_t)(addr << 1);
+    t->wlen = wlen;
+    t->rlen = rlen;
+    t->idx = 0u;
+    t->result = STATUS_OK;
+    t->phase = TWI_PH_START;
     TWCR = TWI_CR_START;
     return STATUS_OK;
 }
@@ -175,17 +202,16 @@ status_t twi_wait(void)
     uint16_t bytes = (uint16_t)wlen + rlen;
     bytes += (wlen != 0u) ? 1u : 0u;  /* SLA+W */
     bytes += (rlen != 0u) ? 1u : 0u;  /* SLA+R */
-    uint16_t steps = (uint16_t)((bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) /
-                                TWI_WAIT_STEP_US);
+    /* (bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) / TWI_WAIT_STEP_US, both terms even */
+    uint16_t steps = (uint16_t)(bytes * (TWI_WAIT_US_PER_BYTE / TWI_WAIT_STEP_US) +
+                                TWI_WAIT_MARGIN_US / TWI_WAIT_STEP_US);
 
     while (s_twi.phase != TWI_PH_IDLE) {
         if (steps == 0u) {
             ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
                 /* Re-check: the ISR may have finished just now. */
                 if (s_twi.phase != TWI_PH_IDLE) {
-                    TWCR = 0u;  /* TWEN = 0 releases SDA and SCL at once */
-                    twi_init();
-                    twi_finish(STATUS_TIMEOUT);
+                    (void)twi_abort(STATUS_TIMEOUT);
                 }
             }
             break;
@@ -214,10 +240,7 @@ status_t twi_recover(void)
      * high into the 3.3 V bus (HARDWARE.md 5.3). */
     TWCR = 0u;
     s_twi.phase = TWI_PH_IDLE;
-    PORTC &= (uint8_t)~_BV(PORTC4);
-    PORTC &= (uint8_t)~_BV(PORTC5);
-    DDRC &= (uint8_t)~_BV(DDC4);
-    DDRC &= (uint8_t)~_BV(DDC5);
+    twi_pins_release();
     _delay_us(TWI_RECOVER_HALF_US);
 
     /* A slave stopped in mid-byte holds SDA low; clock it out (UM10204 3.1.16). */
@@ -250,101 +273,90 @@ uint16_t twi_error_count(void)
     return n;
 }
 
-/* Datasheet-strict state machine: each phase accepts only its own status codes. */
+/*
+ * Datasheet-strict state machine: each phase accepts only its own status codes. The phase
+ * holds the one code that moves it on (its ACK code); the phases marked TWI_PH_NACK_OK also
+ * accept the NACK code 8 above it, which ends the transfer with STATUS_NACK. A read byte is
+ * requested with ACK (phase READ, 0x50 expected) while more follow and with NACK (READ_LAST,
+ * 0x58) for the last one, so the ACK/NACK of each byte is checked against its position.
+ * Nothing else runs while the ISR does, so the state is used without volatile here.
+ */
 ISR(TWI_vect)
 {
+    twi_state_t *t;
+    TWI_STATE_PTR(t);
     const uint8_t code = TWSR & TWI_STATUS_MASK;
+    const uint8_t phase = t->phase;
+    const uint8_t expect = (uint8_t)(phase & TWI_STATUS_MASK);
+    uint8_t cr = TWI_CR_GO;
+    uint8_t next;
     status_t err = STATUS_BUS;
 
-    switch (s_twi.phase) {
-    case TWI_PH_START:
-        if (code == TWI_ST_START) {
-            if (s_twi.wlen != 0u) {
-                TWDR = s_twi.sla_w;
-                s_twi.phase = TWI_PH_SLA_W;
-            } else {
-                TWDR = (uint8_t)(s_twi.sla_w | 1u);
-                s_twi.phase = TWI_PH_SLA_R;
-            }
-            TWCR = TWI_CR_GO;
-            return;
-        }
-        break;
-
-    case TWI_PH_RESTART:
-        if (code == TWI_ST_RESTART) {
-            TWDR = (uint8_t)(s_twi.sla_w | 1u);
-            s_twi.phase = TWI_PH_SLA_R;
-            TWCR = TWI_CR_GO;
-            return;
-        }
-        break;
-
-    case TWI_PH_SLA_W:
-    case TWI_PH_WRITE: {
-        const uint8_t ack = (s_twi.phase == TWI_PH_SLA_W) ? TWI_ST_MT_SLA_ACK
-                                                          : TWI_ST_MT_DATA_ACK;
-        if (code == ack) {
-            const uint8_t i = s_twi.idx;
-            if (i < s_twi.wlen) {
-                TWDR = s_twi.wdata[i];
-                s_twi.idx = (uint8_t)(i + 1u);
-                s_twi.phase = TWI_PH_WRITE;
-                TWCR = TWI_CR_GO;
-                return;
-            }
-            if (s_twi.rlen != 0u) {
-                s_twi.idx = 0u;
-                s_twi.phase = TWI_PH_RESTART;
-                TWCR = TWI_CR_START;
-                return;
-            }
-            err = STATUS_OK;
-        } else if (code == (uint8_t)(ack + 8u)) {  /* 0x20 / 0x30: NACK */
-            err = STATUS_NACK;
-        }
-        break;
-    }
-
-    case TWI_PH_SLA_R:
-        if (code == TWI_ST_MR_SLA_ACK) {
-            s_twi.phase = TWI_PH_READ;
-            /* TWEA = 1 acknowledges the byte to come; 0 marks it as the last (DS 0x40 row). */
-            TWCR = (s_twi.rlen > 1u) ? TWI_CR_ACK : TWI_CR_GO;
-            return;
-        }
-        if (code == TWI_ST_MR_SLA_NACK) {
-            err = STATUS_NACK;
-        }
-        break;
-
-    case TWI_PH_READ: {
-        const uint8_t i = s_twi.idx;
-        const uint8_t last = (uint8_t)(s_twi.rlen - 1u);
-        if ((code == TWI_ST_MR_DATA_ACK) && (i < last)) {
-            s_twi.rdata[i] = TWDR;
-            s_twi.idx = (uint8_t)(i + 1u);
-            TWCR = ((uint8_t)(i + 1u) < last) ? TWI_CR_ACK : TWI_CR_GO;
-            return;
-        }
-        if ((code == TWI_ST_MR_DATA_NACK) && (i == last)) {
-            s_twi.rdata[i] = TWDR;
-            s_twi.idx = s_twi.rlen;
-            err = STATUS_OK;
-        }
-        break;
-    }
-
-    default:
+    if (phase == TWI_PH_IDLE) {
         /* Idle: only a bus error (0x00) can set TWINT here. Release the lines; no transfer to
          * report on. */
         TWCR = TWI_CR_STOP;
         return;
     }
+    if (code != expect) {
+        if (((phase & TWI_PH_NACK_OK) != 0u) && (code == (uint8_t)(expect + 8u))) {
+            err = STATUS_NACK;  /* 0x20 / 0x30 / 0x48 */
+        }
+        goto end;
+    }
 
+    if (phase <= TWI_PH_RESTART) {
+        /* START: SLA+W when there is something to write, else SLA+R; repeated START: SLA+R */
+        uint8_t sla = t->sla_w;
+        next = TWI_PH_SLA_R;
+        if ((phase == TWI_PH_START) && (t->wlen != 0u)) {
+            next = TWI_PH_SLA_W;
+        } else {
+            sla |= 1u;
+        }
+        TWDR = sla;
+    } else if (phase <= TWI_PH_WRITE) {
+        /* SLA+W or a data byte acknowledged: the next byte, the repeated START, or done */
+        const uint8_t i = t->idx;
+        if (i < t->wlen) {
+            TWDR = t->wdata[i];
+            t->idx = (uint8_t)(i + 1u);
+            next = TWI_PH_WRITE;
+        } else if (t->rlen != 0u) {
+            t->idx = 0u;
+            next = TWI_PH_RESTART;
+            cr = TWI_CR_START;
+        } else {
+            err = STATUS_OK;
+            goto end;
+        }
+    } else {
+        /* SLA+R acknowledged, or a byte received */
+        uint8_t i = t->idx;
+        if (phase != TWI_PH_SLA_R) {
+            t->rdata[i] = TWDR;
+            i++;
+            t->idx = i;
+        }
+        if (phase == TWI_PH_READ_LAST) {
+            err = STATUS_OK;
+            goto end;
+        }
+        /* TWEA = 1 acknowledges the byte to come; 0 marks it as the last (DS 0x40, 0x50 rows) */
+        next = TWI_PH_READ_LAST;
+        if ((uint8_t)(t->rlen - i) > 1u) {
+            next = TWI_PH_READ;
+            cr = TWI_CR_ACK;
+        }
+    }
+    t->phase = next;
+    TWCR = cr;
+    return;
+
+end:
     /* End of the transfer. After success or NACK TWSTO sends the STOP. After 0x38 (lost
      * arbitration: now a non-addressed slave) and 0x00 (bus error) TWSTO|TWINT releases SDA and
      * SCL without a STOP on the bus (DS status tables, HARDWARE.md 5.2). */
     TWCR = TWI_CR_STOP;
-    twi_finish(err);
+    twi_finish(t, err);
 }

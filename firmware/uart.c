@@ -85,22 +85,27 @@ static bool uart_wait_udre(void)
     return true;
 }
 
-/** Interrupts are off: the UDRE ISR cannot run, so move the ring out by polling, in order. */
+/** Interrupts are off: the UDRE ISR cannot run, so move the ring out by polling, in order,
+ *  then @p c; UDRIE0 is cleared once the ring is empty, before the wait for the last byte. */
 static void uart_putc_polled(char c)
 {
     uint8_t tail = s_tx_tail;
-    while (tail != s_tx_head) {
+    for (;;) {
+        const bool empty = (tail == s_tx_head);
+        if (empty) {
+            UCSR0B &= (uint8_t)~_BV(UDRIE0);
+        }
         if (!uart_wait_udre()) {
             return;
+        }
+        if (empty) {
+            break;
         }
         UDR0 = s_tx_buf[tail & UART_TX_MASK];
         tail = (uint8_t)(tail + 1u);
         s_tx_tail = tail;
     }
-    UCSR0B &= (uint8_t)~_BV(UDRIE0);
-    if (uart_wait_udre()) {
-        UDR0 = (uint8_t)c;
-    }
+    UDR0 = (uint8_t)c;
 }
 
 void uart_putc(char c)
@@ -174,13 +179,14 @@ ISR(USART_RX_vect)
     const uint8_t c = UDR0;
     const uint8_t head = s_rx_head;
 
+    bool lost = (status & _BV(DOR0)) != 0u;
     if ((uint8_t)(head - s_rx_tail) >= UART_RX_SIZE) {
-        s_rx_overflow = true;
+        lost = true;
     } else {
         s_rx_buf[head & UART_RX_MASK] = c;
         s_rx_head = (uint8_t)(head + 1u);
     }
-    if ((status & _BV(DOR0)) != 0u) {
+    if (lost) {
         s_rx_overflow = true;
     }
 }

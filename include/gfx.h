@@ -43,6 +43,16 @@
 #define GFX_FONT_GLYPHS  (GFX_FONT_LAST - GFX_FONT_FIRST + 1)
 #define GFX_SCALE_MAX    4
 
+/* The text widths only read memory: a call whose result is dropped can be dropped; gfx_text()
+ * and gfx_text_P() are inlined so that their callers' dropped results are seen. */
+#if defined(__GNUC__)
+#define GFX_PURE __attribute__((pure))
+#define GFX_INLINE __attribute__((always_inline)) static inline
+#else
+#define GFX_PURE
+#define GFX_INLINE static inline
+#endif
+
 /** The code of the degree sign in the font (ASCII DEL, never printed otherwise). */
 #define GFX_CHAR_DEGREE 0x7F
 /** The degree sign as a string for concatenation: "12.5" GFX_STR_DEGREE "C". */
@@ -165,8 +175,42 @@ void gfx_circle(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, bool on);
 void gfx_fill_circle(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, bool on);
 
 /**
+ * @brief Advance of a RAM string: characters x GFX_FONT_ADVANCE x scale. This includes the
+ * blank column after the last glyph; the inked width is one scale less (for centring).
+ * @param s     NUL-terminated string
+ * @param scale magnification as in gfx_text()
+ * @return the advance in pixels, saturated at 255
+ */
+uint8_t gfx_text_width(const char *s, uint8_t scale) GFX_PURE;
+
+/**
+ * @brief gfx_text_width() for a string held in flash.
+ * @param s     NUL-terminated string in flash
+ * @param scale magnification as in gfx_text()
+ * @return the advance in pixels, saturated at 255
+ */
+uint8_t gfx_text_width_P(const char *s, uint8_t scale) GFX_PURE;
+
+/** Flag of gfx_text_draw()'s mode: the string is in flash. */
+#define GFX_TEXT_FLASH 0x80u
+
+/** @brief A scale as gfx_text() takes it (0 counts as 1, larger than GFX_SCALE_MAX as that). */
+GFX_INLINE uint8_t gfx_text_scale(uint8_t scale)
+{
+    return (scale == 0u) ? 1u : (scale > GFX_SCALE_MAX) ? (uint8_t)GFX_SCALE_MAX : scale;
+}
+
+/**
+ * @brief The drawing of gfx_text() and gfx_text_P(); nothing returned.
+ * @param mode the scale, 1..GFX_SCALE_MAX, or'ed with GFX_TEXT_FLASH for a string in flash
+ *             (one argument, so that callers load one register for both)
+ */
+void gfx_text_draw(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t mode);
+
+/**
  * @brief Draw a RAM string; sets the glyphs' pixels and leaves the background alone
  * (draw on a cleared area, or gfx_invert_rect() afterwards for white-on-black).
+ * Inline, so that a caller that drops the advance does not have it counted.
  * @param pg    the page being drawn
  * @param x     left column of the first glyph cell
  * @param y     top row of the glyph cell (the cell is 7*scale rows high)
@@ -176,7 +220,12 @@ void gfx_fill_circle(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, bool on)
  * @return the advance in pixels, gfx_text_width(s, scale), so that x += gfx_text(...)
  *         continues the text
  */
-uint8_t gfx_text(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t scale);
+GFX_INLINE uint8_t gfx_text(gfx_page_t *pg, int16_t x, int16_t y, const char *s,
+                               uint8_t scale)
+{
+    gfx_text_draw(pg, x, y, s, gfx_text_scale(scale));
+    return gfx_text_width(s, scale);
+}
 
 /**
  * @brief gfx_text() for a string held in flash (PSTR, PROGMEM).
@@ -187,23 +236,11 @@ uint8_t gfx_text(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t sc
  * @param scale magnification 1..GFX_SCALE_MAX
  * @return the advance in pixels, as gfx_text()
  */
-uint8_t gfx_text_P(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t scale);
-
-/**
- * @brief Advance of a RAM string: characters x GFX_FONT_ADVANCE x scale. This includes the
- * blank column after the last glyph; the inked width is one scale less (for centring).
- * @param s     NUL-terminated string
- * @param scale magnification as in gfx_text()
- * @return the advance in pixels, saturated at 255
- */
-uint8_t gfx_text_width(const char *s, uint8_t scale);
-
-/**
- * @brief gfx_text_width() for a string held in flash.
- * @param s     NUL-terminated string in flash
- * @param scale magnification as in gfx_text()
- * @return the advance in pixels, saturated at 255
- */
-uint8_t gfx_text_width_P(const char *s, uint8_t scale);
+GFX_INLINE uint8_t gfx_text_P(gfx_page_t *pg, int16_t x, int16_t y, const char *s,
+                                 uint8_t scale)
+{
+    gfx_text_draw(pg, x, y, s, (uint8_t)(gfx_text_scale(scale) | GFX_TEXT_FLASH));
+    return gfx_text_width_P(s, scale);
+}
 
 #endif /* GFX_H */

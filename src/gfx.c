@@ -11,6 +11,10 @@
 
 #include <string.h>
 
+#if !defined(__AVR__)
+#define strlen_P(s) strlen(s)
+#endif
+
 /* Lines and circles keep their arithmetic in int16_t: with coordinates in +-8192 every
  * difference stays below 16384 and Bresenham's doubled error below 32768. */
 #define COORD_MIN (-8192)
@@ -61,9 +65,10 @@ static uint8_t row_mask(const gfx_page_t *pg, int16_t y, int16_t h)
     return (uint8_t)(m << (uint8_t)r0);
 }
 
-/* The common core of spans and rectangles: one row mask applied to w columns from x,
- * byte = (byte & keep) ^ flip. */
-static void span(gfx_page_t *pg, int16_t x, int16_t w, uint8_t mask, uint8_t op)
+/* The one routine that writes the page: one row mask applied to w columns from x,
+ * byte = (byte & keep) ^ flip. Rectangles, lines, circle rows and glyph columns all come
+ * down to it (a pixel is a span of one column with one row bit). */
+static GFX_SHARED void span(gfx_page_t *pg, int16_t x, int16_t w, uint8_t mask, uint8_t op)
 {
     if (mask == 0u || w <= 0 || x >= GFX_WIDTH) {
         return;
@@ -93,19 +98,14 @@ static GFX_SHARED void area(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int
     span(pg, x, w, row_mask(pg, y, h), op);
 }
 
-/* One pixel at column x and row r of the page (r = y - page top, taken in uint16_t: rows
- * above the page are large); the hot path of lines and circles. */
-static GFX_SHARED void plot(gfx_page_t *pg, int16_t x, uint16_t r, bool on)
+/* The page byte bit of row r of the page (r = y - page top, taken in uint16_t: rows above
+ * the page are large); 0 for rows off the page, which span() passes over. */
+static uint8_t row_bit(uint16_t r)
 {
-    if ((uint16_t)x >= GFX_WIDTH || r >= GFX_PAGE_ROWS) {
-        return;
-    }
-    const uint8_t bit = (uint8_t)(1u << (uint8_t)r);
-    uint8_t *b = &pg->buf[x];
-    *b = on ? (uint8_t)(*b | bit) : (uint8_t)(*b & (uint8_t)~bit);
+    return (r < GFX_PAGE_ROWS) ? (uint8_t)(1u << (uint8_t)r) : 0u;
 }
 
-/* y relative to the page top, for plot(). */
+/* y relative to the page top, for row_bit(). */
 static uint16_t page_row(const gfx_page_t *pg, int16_t y)
 {
     return (uint16_t)((uint16_t)y - (uint16_t)page_top(pg));
@@ -119,7 +119,7 @@ void gfx_page_begin(gfx_page_t *pg, uint8_t page)
 
 void gfx_pixel(gfx_page_t *pg, int16_t x, int16_t y, bool on)
 {
-    plot(pg, x, page_row(pg, y), on);
+    span(pg, x, 1, row_bit(page_row(pg, y)), on);
 }
 
 void gfx_hline(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, bool on)
@@ -184,21 +184,17 @@ void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bo
         sx = -1;
     }
     const int16_t dy = (int16_t)(y0 - y1);          /* negative or zero: y only grows */
-    if (dx == 0 || dy == 0) {
-        /* level or upright: one span from the left or top end (one of the sizes is 1) */
-        area(pg, (sx > 0) ? x0 : x1, y0, (int16_t)(dx + 1), (int16_t)(1 - dy), on);
-        return;
-    }
     const int16_t top = page_top(pg);
-    if (y1 < top) {
+    if (y1 < top || pg->page >= GFX_PAGES) {
         return;
     }
-    /* Bresenham: max(dx, -dy) steps after the first pixel; r is the row on this page */
+    /* Bresenham: max(dx, -dy) steps after the first pixel; r is the row on this page. Level
+     * and upright lines need no case of their own: the walk then steps one way only. */
     int16_t r = (int16_t)(y0 - top);
     int16_t n = (dx > (int16_t)-dy) ? dx : (int16_t)-dy;
     int16_t err = (int16_t)(dx + dy);
     while (r < GFX_PAGE_ROWS) {
-        plot(pg, x0, (uint16_t)r, on);
+        span(pg, x0, 1, row_bit((uint16_t)r), on);
         if (n-- == 0) {
             break;
         }
@@ -225,29 +221,28 @@ static GFX_SHARED void circle_walk(gfx_page_t *pg, int16_t cx, int16_t cy, int16
         return;
     }
     const int16_t top = page_top(pg);
-    if (cy + r < top || cy - r >= top + GFX_PAGE_ROWS) {
+    if (cy + r < top || cy - r >= top + GFX_PAGE_ROWS || pg->page >= GFX_PAGES) {
         return;
     }
     int16_t x = r;
     int16_t y = 0;
     int16_t d = (int16_t)-r;
-    const bool on = (mode & 1u) != 0u;
+    const uint8_t on = (uint8_t)(mode & 1u);
+    const bool fill = (mode & 2u) != 0u;
     while (y <= x) {
         /* rows cy -+ y with the points cx +- x, then rows cy -+ x with cx +- y; a disc fills
-         * the span between the two points. Rows off this page are passed over at once. */
+         * the span between the two points. Rows off this page have no row bit. */
         for (uint8_t k = 0u; k < 4u; k++) {
             const int16_t a = (k < 2u) ? x : y;
             const int16_t b = (k < 2u) ? y : x;
             const int16_t row = (int16_t)(((k & 1u) != 0u) ? cy + b : cy - b);
-            const uint16_t pr = (uint16_t)((uint16_t)row - (uint16_t)top);
-            if (pr >= GFX_PAGE_ROWS) {
+            const uint8_t bit = row_bit((uint16_t)((uint16_t)row - (uint16_t)top));
+            if (bit == 0u) {
                 continue;
             }
-            if ((mode & 2u) != 0u) {
-                area(pg, (int16_t)(cx - a), row, (int16_t)(2 * a + 1), 1, on);
-            } else {
-                plot(pg, (int16_t)(cx - a), pr, on);
-                plot(pg, (int16_t)(cx + a), pr, on);
+            span(pg, (int16_t)(cx - a), fill ? (int16_t)(2 * a + 1) : 1, bit, on);
+            if (!fill) {
+                span(pg, (int16_t)(cx + a), 1, bit, on);
             }
         }
         y++;
@@ -269,66 +264,68 @@ void gfx_fill_circle(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r, bool on)
     circle_walk(pg, cx, cy, r, on ? 3u : 2u);
 }
 
-/* Draws when pg is not NULL; always measures. Drawing stops at the right screen edge, so the
- * running column never leaves int16_t however long the string is. */
-static GFX_SHARED uint8_t text_run(gfx_page_t *pg, int16_t x, int16_t y, const char *s,
-                                   uint8_t scale, bool in_flash)
+/* Advance of a string: a pure function of its length (strlen_P is declared const), so where a
+ * caller drops the width gcc drops the count as well. */
+static uint8_t text_width(const char *s, uint8_t scale, bool in_flash)
 {
-    if (scale == 0u) {
-        scale = 1u;
-    } else if (scale > GFX_SCALE_MAX) {
-        scale = GFX_SCALE_MAX;
+    const size_t n = in_flash ? strlen_P(s) : strlen(s);
+    const uint16_t w = (uint16_t)((n > 255u) ? 255u : n) *
+                       (uint16_t)(GFX_FONT_ADVANCE * gfx_text_scale(scale));
+    return (w > 255u) ? 255u : (uint8_t)w;
+}
+
+/* Draws the glyphs that touch this page. Drawing stops at the right screen edge, so the
+ * running column never leaves int16_t however long the string is. */
+void gfx_text_draw(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t mode)
+{
+    const bool in_flash = (mode & GFX_TEXT_FLASH) != 0u;
+    const uint8_t scale = (uint8_t)(mode & (uint8_t)~GFX_TEXT_FLASH);
+    const int16_t top = page_top(pg);
+    if (y >= top + GFX_PAGE_ROWS || y <= top - (int16_t)(GFX_FONT_H * scale)) {
+        return;
     }
-    const uint8_t advance = (uint8_t)(GFX_FONT_ADVANCE * scale);
-    const uint8_t room = (uint8_t)(255u - advance);   /* widths above it saturate */
-    bool draw = false;
-    uint8_t sel[GFX_PAGE_ROWS]; /* the font row bit each page row shows (0: none) */
-    if (pg != NULL) {
-        const int16_t top = page_top(pg);
-        if (y < top + GFX_PAGE_ROWS && y > top - (int16_t)(GFX_FONT_H * scale)) {
-            draw = true;
-            /* cell row c (font row c / scale) lands on page row y - top + c */
-            memset(sel, 0, sizeof sel);
-            uint8_t bit = 1u;
-            uint8_t k = scale;
-            uint8_t pr = (uint8_t)(y - top);
-            for (uint8_t c = (uint8_t)(GFX_FONT_H * scale); c != 0u; c--, pr++) {
-                if (pr < GFX_PAGE_ROWS) {
-                    sel[pr] = bit;
-                }
-                if (--k == 0u) {
-                    k = scale;
-                    bit = (uint8_t)(bit << 1);
-                }
+    /* at scale 1 a glyph column is its font byte moved by the page row of font row 0 (-6..7):
+     * a multiplication by 2^(that mod 8), keeping the low byte, or the high one when the
+     * glyph starts above the page (one MUL instead of the row walk below) */
+    const uint8_t r0 = (uint8_t)(y - top);
+    const uint8_t mul = (uint8_t)(1u << (r0 & 7u));
+    const bool high = (r0 & 0x80u) != 0u;
+    /* larger scales: the font row bit each page row shows (0: none); cell row c (font row
+     * c / scale) lands on page row r0 + c */
+    uint8_t sel[GFX_PAGE_ROWS];
+    memset(sel, 0, sizeof sel);
+    {
+        uint8_t bit = 1u;
+        uint8_t k = scale;
+        uint8_t pr = r0;
+        for (uint8_t c = (uint8_t)(GFX_FONT_H * scale); c != 0u; c--, pr++) {
+            if (pr < GFX_PAGE_ROWS) {
+                sel[pr] = bit;
+            }
+            if (--k == 0u) {
+                k = scale;
+                bit = (uint8_t)(bit << 1);
             }
         }
     }
-    uint8_t width = 0u;
     for (;; s++) {
         uint8_t c = in_flash ? PGM_READ_U8(s) : (uint8_t)*s;
-        if (c == 0u) {
+        if (c == 0u || x >= GFX_WIDTH) {
             break;
-        }
-        width = (width > room) ? 255u : (uint8_t)(width + advance);
-        if (!draw) {
-            continue;
-        }
-        if (x >= GFX_WIDTH) {
-            draw = false;
-            continue;
         }
         c = (uint8_t)(c - GFX_FONT_FIRST);
         if (c >= GFX_FONT_GLYPHS) {
             c = (uint8_t)('?' - GFX_FONT_FIRST);
         }
         const uint8_t *g = &gfx_font5x7[(uint16_t)c * GFX_FONT_W];
-        uint8_t mask = 0u;
-        uint8_t k = 1u;
-        /* the glyph's 5 * scale pixel columns, a new font column every scale of them */
-        for (uint8_t n = (uint8_t)(GFX_FONT_W * scale); n != 0u; n--, x++) {
-            if (--k == 0u) {
-                k = scale;
-                const uint8_t bits = PGM_READ_U8(g++);
+        /* each font column is scale pixel columns: one span of them */
+        for (uint8_t n = GFX_FONT_W; n != 0u; n--) {
+            const uint8_t bits = PGM_READ_U8(g++);
+            uint8_t mask;
+            if (scale == 1u) {
+                const uint16_t m = (uint16_t)((uint16_t)bits * mul);
+                mask = high ? (uint8_t)(m >> 8) : (uint8_t)m;
+            } else {
                 const uint8_t *t = sel;
                 mask = 0u;
                 for (uint8_t bit = 1u; bit != 0u; bit = (uint8_t)(bit << 1)) {
@@ -337,31 +334,19 @@ static GFX_SHARED uint8_t text_run(gfx_page_t *pg, int16_t x, int16_t y, const c
                     }
                 }
             }
-            if ((uint16_t)x < GFX_WIDTH) {
-                pg->buf[x] |= mask;
-            }
+            span(pg, x, scale, mask, OP_SET);
+            x = (int16_t)(x + scale);
         }
         x = (int16_t)(x + scale);   /* the blank column */
     }
-    return width;
-}
-
-uint8_t gfx_text(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t scale)
-{
-    return text_run(pg, x, y, s, scale, false);
-}
-
-uint8_t gfx_text_P(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t scale)
-{
-    return text_run(pg, x, y, s, scale, true);
 }
 
 uint8_t gfx_text_width(const char *s, uint8_t scale)
 {
-    return text_run(NULL, 0, 0, s, scale, false);
+    return text_width(s, scale, false);
 }
 
 uint8_t gfx_text_width_P(const char *s, uint8_t scale)
 {
-    return text_run(NULL, 0, 0, s, scale, true);
+    return text_width(s, scale, true);
 }

@@ -10,7 +10,10 @@ status_t i2c_reg_write(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t 
     return bus->transfer(bus->ctx, addr, buf, 2u, 0, 0u);
 }
 
-status_t i2c_reg_read(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t *out, uint8_t len)
+/* Out of line: set-up reads at three places, each call is cheaper than the transfer's six
+ * arguments. */
+NOINLINE status_t i2c_reg_read(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t *out,
+                               uint8_t len)
 {
     return bus->transfer(bus->ctx, addr, &reg, 1u, out, len);
 }

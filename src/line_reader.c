@@ -16,12 +16,13 @@ line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
 {
     const bool was_cr = lr->after_cr;
     lr->after_cr = (byte == '\r');
-    if (byte == '\n' && was_cr) {
-        return LINE_NONE;  /* the \n of a \r\n pair */
-    }
     if (byte == '\r' || byte == '\n') {
+        if (byte == '\n' && was_cr) {
+            return LINE_NONE;  /* the \n of a \r\n pair */
+        }
+        /* a line over the limit has kept nothing: len is 0 while too_long is set */
         const bool too_long = lr->too_long;
-        lr->buf[too_long ? 0u : lr->len] = '\0';
+        lr->buf[lr->len] = '\0';
         lr->len = 0u;
         lr->too_long = false;
         return too_long ? LINE_TOO_LONG : LINE_READY;
@@ -29,7 +30,8 @@ line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
     if (lr->too_long) {
         return LINE_NONE;
     }
-    if (lr->len >= LINE_READER_MAX) {
+    const uint8_t len = lr->len;
+    if (len >= LINE_READER_MAX) {
         lr->too_long = true;
         lr->len = 0u;
         return LINE_NONE;
@@ -41,6 +43,7 @@ line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
     } else if (byte < 0x20u || byte > 0x7Eu) {
         byte = '?';
     }
-    lr->buf[lr->len++] = (char)byte;
+    lr->buf[len] = (char)byte;
+    lr->len = (uint8_t)(len + 1u);
     return LINE_NONE;
 }

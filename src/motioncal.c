@@ -7,6 +7,16 @@
 
 #define SIG0 117u
 #define SIG1 84u
+/* motioncal_crc_step(0xFFFF, SIG0), the CRC once the first signature byte is in */
+#define CRC_AFTER_SIG0 0xA77Eu
+
+/* A pointer gcc may not take for a known address: with -flto it otherwise binds the firmware's
+ * one receiver and every field access becomes a 4-byte lds/sts instead of a 2-byte ldd/std. */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
 
 uint16_t motioncal_crc_step(uint16_t crc, uint8_t byte)
 {
@@ -25,26 +35,25 @@ void motioncal_init(motioncal_rx_t *rx)
 motioncal_event_t motioncal_feed(motioncal_rx_t *rx, uint8_t byte, uint32_t now_ms,
                                  int16_t *held)
 {
+    OPAQUE(rx);
     *held = -1;
-    if (rx->n == 0u) {
+    const uint8_t i = rx->n;
+    if (i == 0u || (i == 1u && byte != SIG1)) {
+        /* looking for the signature: a 117 held back is given back when no 84 follows it */
+        if (i != 0u) {
+            *held = SIG0;
+        }
         if (byte != SIG0) {
+            rx->n = 0u;
             return MOTIONCAL_NOT_MINE;
         }
+        /* ... and a 117 (again) may start a packet */
         rx->n = 1u;
         rx->start_ms = now_ms;
-        rx->crc = motioncal_crc_step(0xFFFFu, byte);
+        rx->crc = CRC_AFTER_SIG0;
         return MOTIONCAL_TAKEN;
     }
-    if (rx->n == 1u && byte != SIG1) {
-        *held = SIG0;  /* the held 117 was text after all */
-        if (byte == SIG0) {
-            rx->start_ms = now_ms;  /* ... and this one may start a packet */
-            return MOTIONCAL_TAKEN;
-        }
-        rx->n = 0u;
-        return MOTIONCAL_NOT_MINE;
-    }
-    const uint8_t i = rx->n++;
+    rx->n = (uint8_t)(i + 1u);
     if (i < 66u) {
         rx->crc = motioncal_crc_step(rx->crc, byte);
         if (i >= 26u) {

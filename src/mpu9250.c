@@ -20,9 +20,10 @@ const mpu9250_config_t MPU9250_CONFIG_DEFAULT = {
 #define MPU9250_RESET_WAIT_MS   10u
 #define AK8963_MODE_WAIT_MS     1u   /* AK8963 6.3: >= 100 us between mode changes */
 
-/* Ask WHO_AM_I until the chip answers or the start-up time is over, then name the part:
- * STATUS_ID for an answer that is none of ours. */
-static status_t identify(const i2c_bus_t *bus, imu_kind_t *kind)
+/* Ask WHO_AM_I until the chip answers or the start-up time is over, then name the part.
+ * Returns the imu_kind_t (> 0) of a part of ours, STATUS_ID for an answer that is none of
+ * ours, or the bus error. */
+static int8_t identify(const i2c_bus_t *bus)
 {
     uint8_t who = 0u;
     status_t st = STATUS_NACK;
@@ -40,12 +41,10 @@ static status_t identify(const i2c_bus_t *bus, imu_kind_t *kind)
     if (st != STATUS_OK) {
         return st;
     }
-    const imu_kind_t k = (who == MPU9250_WHO_MPU9250)   ? IMU_MPU9250
-                         : (who == MPU9250_WHO_MPU9255) ? IMU_MPU9255
-                         : (who == MPU9250_WHO_MPU6500) ? IMU_MPU6500
-                                                        : IMU_NONE;
-    *kind = k;
-    return (k == IMU_NONE) ? STATUS_ID : STATUS_OK;
+    return (who == MPU9250_WHO_MPU9250)   ? (int8_t)IMU_MPU9250
+           : (who == MPU9250_WHO_MPU9255) ? (int8_t)IMU_MPU9255
+           : (who == MPU9250_WHO_MPU6500) ? (int8_t)IMU_MPU6500
+                                          : (int8_t)STATUS_ID;
 }
 
 /* Marks a register in the lists below whose value is vals[] of write_list(), not the byte
@@ -75,6 +74,11 @@ static status_t write_list(const i2c_bus_t *bus, uint8_t addr, const uint8_t *li
     }
     return STATUS_OK;
 }
+
+/* RM 4.30: a known state after an MCU-only reset. */
+static const uint8_t RESET[] PROGMEM = {
+    MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_H_RESET,
+};
 
 /* The set-up writes after the reset. */
 static const uint8_t SETUP[] PROGMEM = {
@@ -125,12 +129,12 @@ static const uint8_t TAIL[] PROGMEM = {
     MPU9250_REG_USER_CTRL | FROM_VALS, V_USER_CTRL,
 };
 
-/* Any failure: no magnetometer. */
-static bool ak8963_setup(const i2c_bus_t *bus, uint8_t asa[3])
+/* Any failure: no magnetometer. @p wia is a byte of scratch for the identity (the caller's:
+ * a local of its own here would sit at the far end of set-up's large frame). */
+static bool ak8963_setup(const i2c_bus_t *bus, uint8_t asa[3], uint8_t *wia)
 {
-    uint8_t wia = 0u;
-    return i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_WIA, &wia, 1u) == STATUS_OK &&
-           wia == AK8963_WIA_VALUE &&
+    return i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_WIA, wia, 1u) == STATUS_OK &&
+           *wia == AK8963_WIA_VALUE &&
            write_list(bus, AK8963_ADDR, AK_FUSE, sizeof AK_FUSE / 2u, 0) == STATUS_OK &&
            i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_ASAX, asa, 3u) == STATUS_OK &&
            write_list(bus, AK8963_ADDR, AK_RUN, sizeof AK_RUN / 2u, 0) == STATUS_OK;
@@ -138,7 +142,7 @@ static bool ak8963_setup(const i2c_bus_t *bus, uint8_t asa[3])
 
 status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config_t *cfg)
 {
-    imu_kind_t kind = IMU_NONE;
+    int8_t kind;
     status_t st;
 
     dev->bus = bus;
@@ -147,19 +151,19 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     dev->asa[0] = dev->asa[1] = dev->asa[2] = 128u;  /* (128 + 128) / 256 = unity */
     dev->cfg = *cfg;
 
-    st = identify(bus, &kind);
-    if (st != STATUS_OK) {
-        return st;
+    kind = identify(bus);
+    if (kind < 0) {
+        return kind;
     }
     /* RM 4.30: a known state after an MCU-only reset; wait, then confirm it answers again. */
-    st = i2c_reg_write(bus, MPU9250_ADDR, MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_H_RESET);
+    st = write_list(bus, MPU9250_ADDR, RESET, sizeof RESET / 2u, 0);
     if (st != STATUS_OK) {
         return st;
     }
     bus->delay_ms(bus->ctx, MPU9250_RESET_WAIT_MS);
-    st = identify(bus, &kind);
-    if (st != STATUS_OK) {
-        return st;
+    kind = identify(bus);
+    if (kind < 0) {
+        return kind;
     }
 
     /* the values that come from the config */
@@ -178,7 +182,8 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
 
     /* The MPU6500 has no AK8963; any other part may still have a dead one (HARDWARE.md 1.1). */
-    dev->has_mag = (kind != IMU_MPU6500) && ak8963_setup(bus, dev->asa);
+    dev->has_mag = (kind != (int8_t)IMU_MPU6500) &&
+                   ak8963_setup(bus, dev->asa, &vals[V_USER_CTRL]);  /* set below */
     if (dev->has_mag) {
         st = write_list(bus, MPU9250_ADDR, MASTER, sizeof MASTER / 2u, vals);
         if (st != STATUS_OK) {
@@ -190,7 +195,7 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     if (st != STATUS_OK) {
         return st;
     }
-    dev->imu = kind;
+    dev->imu = (imu_kind_t)kind;
     return STATUS_OK;
 }
 
