@@ -12,6 +12,8 @@
 #define BOARD_INT_SETTLE_MS 20u   /**< no INT edge within this after set-up: poll instead */
 #define BOARD_READ_LIMIT_MS 3u    /**< a background burst taking longer is aborted */
 #define BOARD_BOOT_SCREEN_MS 1500u /**< the boot screen stays this long before the compass */
-#define BOARD_FRAME_MS 100u       /**< compass frame period: 10 frames per second */
+#define BOARD_FRAME_MS 90u        /**< compass frame period from frame start: a frame takes
+                                       about 97 ms with the sensor served in its waits, so
+                                       this gives 10 frames per second or more */
 
 #endif /* BOARD_H */

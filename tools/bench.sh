@@ -31,9 +31,17 @@ add=$(awk '$2=="0x01" {print $4, $6, $3}' "$tmp/prof")
 step=$(awk '$2=="0x02" {print $4, $6, $3}' "$tmp/prof")
 stack=$(sed -n 's/^stack: peak \([0-9]*\) bytes used, \([0-9]*\) free.*/\1 \2/p' "$tmp/prof")
 
-# bus: one sample = SLA+W, register, SLA+R, 23 data bytes; 9 bits each at (16 + 2 * 12) cycles
-bus_bytes=26
-bus_cycles=$((bus_bytes * 9 * (16 + 2 * 12)))
+# bus, from the reader of firmware/main.c: per 2 samples one FIFO read (SLA+W, register,
+# SLA+R, 24 data bytes), per 2 ms one count (SLA+W, register, SLA+R, 2 bytes), per 10 ms the
+# field (SLA+W, register, SLA+R, 8 bytes); in bytes per 10 samples: 5 x 27 + 5 x 5 + 11. 9 bits
+# a byte at (16 + 2 * 12) cycles a bit.
+bus_bytes10=$((5 * 27 + 5 * 5 + 11))
+bus_cycles=$((bus_bytes10 * 9 * (16 + 2 * 12) / 10))
+
+# the firmware at work: stage cycles and rates from its profile markers (include/profile.h)
+"$sim" --quiet --profile --scenario sim/scenarios/bench_run.scn "$elf" > "$tmp/run" 2>&1 || {
+    cat "$tmp/run"; exit 1; }
+stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
 
 {
     echo "marg-firmware benchmark (ATmega328P at 16 MHz; cycles from simavr, exact)"
@@ -50,8 +58,33 @@ bus_cycles=$((bus_bytes * 9 * (16 + 2 * 12)))
     set -- $step
     printf "%-52s %s\n" "mag fit: solve, steps x mean = total cycles" "$3 x $1 = $(( $3 * ${1%.*} ))"
     printf "%-52s %s\n" "mag fit: longest solve step, cycles" "$2 (sampling waits at most this long)"
-    printf "%-52s %s\n" "IMU burst per sample: bytes on the bus" "$bus_bytes (one transfer)"
-    printf "%-52s %s\n" "IMU burst per sample: bus time at 400 kHz" "$bus_cycles cycles = $((bus_cycles / 16)) us"
+    printf "%-52s %s\n" "IMU FIFO reads: bytes on the bus per 10 samples" "$bus_bytes10"
+    printf "%-52s %s\n" "IMU FIFO reads: bus time per sample at 400 kHz" "$bus_cycles cycles = $((bus_cycles / 16)) us"
+    echo
+    echo "the firmware at work (sim/scenarios/bench_run.scn: angles at 10 Hz, OLED compass):"
+    set -- $(stage 0x03); samples=$1
+    secs=$(awk -v n="$samples" 'BEGIN { printf "%.3f", n / 1000 }')
+    printf "%-52s %s\n" "samples read (all, at the MPU9250's 1 kHz)" "$samples in $secs s"
+    busy=0
+    for row in "0x03 sample: window sums, prediction every 2nd" \
+               "0x04 prediction (quaternion turn, in the above)" \
+               "0x05 window: means, calibration, gyro-only, correction" \
+               "0x06 correction (in the above)" \
+               "0x07 record: Euler angles, formatting" \
+               "0x09 OLED page render (128 columns)" \
+               "0x0f OLED compass frame (all, incl. waits)"; do
+        m=${row%% *}; name=${row#* }
+        set -- $(stage "$m")
+        [ $# -eq 3 ] || continue
+        rate=$(awk -v n="$1" -v s="$secs" 'BEGIN { printf "%.1f", n / s }')
+        share=$(awk -v n="$1" -v c="$2" -v s="$secs" 'BEGIN { printf "%.1f", n * c / (s * 16e6) * 100 }')
+        case $m in 0x03|0x05|0x07|0x09) busy=$(awk -v b="$busy" -v x="$share" 'BEGIN { print b + x }');; esac
+        printf "%-52s %s\n" "  $name" "$2 cycles mean (max $3), $rate /s, $share % CPU"
+    done
+    printf "%-52s %s\n" "  CPU in sample + window + record + page render" "$busy %"
+    printf "%-52s %s\n" "  the rest (loop, TWI/UART/timer interrupts, idle)" "$(awk -v b="$busy" 'BEGIN { printf "%.1f %%", 100 - b }')"
+    set -- $(stage 0x0d) 0
+    printf "%-52s %s\n" "  FIFO resets (samples lost)" "$1"
     if [ -n "$fusion_elf" ]; then
         "$sim" --quiet --profile --max-time 10 "$fusion_elf" > "$tmp/fus" 2>&1 || true
         f_pred=$(awk '$2=="0x06" {print $4}' "$tmp/fus")
