@@ -10,7 +10,6 @@
 #include "extint.h"
 #include "status.h"
 
-static volatile bool s_edge;
 static volatile uint16_t s_count;
 
 void extint_init(void)
@@ -25,19 +24,8 @@ void extint_init(void)
     EICRA = (uint8_t)((EICRA & (uint8_t)~(_BV(ISC01) | _BV(ISC00))) | _BV(ISC01) | _BV(ISC00));
     EIFR = _BV(INTF0);
     /* no ISR can interrupt this: INT0 is masked (EIMSK above) */
-    s_edge = false;
     s_count = 0u;
     EIMSK |= _BV(INT0);
-}
-
-bool extint_take(void)
-{
-    bool v = false;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        v = s_edge;
-        s_edge = false;
-    }
-    return v;
 }
 
 NOINLINE uint16_t extint_count(void)
@@ -51,7 +39,6 @@ NOINLINE uint16_t extint_count(void)
 
 ISR(INT0_vect)
 {
-    s_edge = true;
     const uint16_t n = s_count;
     if (n != UINT16_MAX) {
         s_count = (uint16_t)(n + 1u);

@@ -10,9 +10,6 @@
 
 void extint_init(void);
 
-/** @brief True (once) if a rising edge arrived since the last call. */
-bool extint_take(void);
-
 /** @brief Number of edges seen since boot (saturates); 0 means the line may not be wired. */
 uint16_t extint_count(void);
 

@@ -101,7 +101,7 @@ enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
 #define MAG_PERIOD_MS 10u        /* the AK8963's 100 Hz */
 
 /* Field order: everything within 63 bytes of the start, so that through a pointer (OPAQUE in
- * serve_sensor) every access is a 2-byte ldd/std; lost, rarely touched, comes last. */
+ * serve_sensor) every access is a 2-byte ldd/std. */
 typedef struct {
     uint8_t phase;          /* RD_*: the transfer on the bus */
     uint16_t left;          /* FIFO bytes counted and not read yet */
@@ -111,7 +111,6 @@ typedef struct {
     uint8_t reg[2];
     uint8_t buf[READ_SAMPLES * MPU9250_FIFO_SAMPLE];
     mpu9250_raw_t cur;      /* the latest sample: FIFO data, then the field */
-    uint16_t lost;          /* FIFO resets (overflow or lost frame alignment), saturating */
 } reader_t;
 
 static reader_t reader;
@@ -145,7 +144,7 @@ static void reader_done(reader_t *r, uint32_t now)
     }
     mpu9250_raw_t *cur = &r->cur;
     if (phase == RD_COUNT) {
-        PROFILE_MARK(PROFILE_READ);
+        PROFILE_MARK(PROFILE_READ);   /* counts the FIFO counts */
         PROFILE_MARK(PROFILE_READ | PROFILE_END);
         const uint16_t n = (uint16_t)(((uint16_t)(r->buf[0] & 0x1Fu) << 8) | r->buf[1]);
         if (n % MPU9250_FIFO_SAMPLE != 0u || n > MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) {
@@ -154,9 +153,7 @@ static void reader_done(reader_t *r, uint32_t now)
             r->reg[1] = mpu9250_fifo_reset_ctrl(&imu);
             PROFILE_MARK(PROFILE_FIFO_RESET);
             PROFILE_MARK(PROFILE_FIFO_RESET | PROFILE_END);
-            if (reader_begin(r, RD_RESET, 2u, 0u, now) && r->lost != UINT16_MAX) {
-                r->lost++;
-            }
+            (void)reader_begin(r, RD_RESET, 2u, 0u, now);   /* counted by the profile marker */
             return;
         }
         r->left = n;

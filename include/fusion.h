@@ -76,7 +76,7 @@ void fusion_reset(fusion_t *f);
 
 /**
  * @brief Prediction from one gyro sample: q += q (x) (0, h + fb_half), no normalisation.
- * About 25 float operations: run it for every sample.
+ * About 25 float operations: run it for every sample (the firmware: every pair of samples).
  * @param f state (nothing happens before the first correction has initialised it)
  * @param half_angle_rad half the rotation of this sample, body frame, rad: w dt / 2 with the
  *        calibrated rate w (rad/s) and the sample period dt (s); the caller may fold the gyro's

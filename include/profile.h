@@ -23,7 +23,7 @@
 #define PROFILE_RECORD    7u   /**< one data record: Euler angles, formatting, queueing */
 #define PROFILE_EULER     8u   /**< Euler angles from the quaternion (inside PROFILE_RECORD) */
 #define PROFILE_PAGE      9u   /**< rendering one OLED page (128 bytes) */
-#define PROFILE_READ      10u  /**< decoding one burst into a sample (before app_on_sample) */
+#define PROFILE_READ      10u  /**< a FIFO count has come back (a count of them, no duration) */
 #define PROFILE_SLEEP     11u  /**< the CPU asleep with nothing to do (the idle share) */
 #define PROFILE_TWI_ISR   12u  /**< one TWI interrupt (a bus byte) */
 #define PROFILE_FIFO_RESET 13u /**< the IMU's FIFO emptied (full or out of step): samples lost */

@@ -15,7 +15,8 @@ pass() { echo "PASS $1"; }
 fail() { echo "FAIL $1: $2"; }
 
 # ---- BROAD: total RMS error from the JSON line
-for every in 1 3; do
+# 1: one rate; 3: about 95 Hz; 6: about 48 Hz, the firmware's correction rate
+for every in 1 3 6; do
     name=test_replay_broad_correct_every_$every
     if "$tool" --broad --correct-every "$every" --json "$tmp/e.json" "$broad" > "$tmp/out.csv"; then
         tot=$(sed 's/.*"total_rmse_deg": \([0-9.]*\).*/\1/' "$tmp/e.json")
