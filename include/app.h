@@ -40,6 +40,7 @@ typedef enum {
 typedef struct {
     line_reader_t line;
     const mpu9250_t *dev;      /**< detected sensors (dev->imu = IMU_NONE: nothing answered) */
+    bool mag_fitted;           /**< dev->has_mag, copied at init (one load instead of three) */
     const nvm_if_t *nvm;       /**< where the calibration record lives */
     cal_status_t cal;
     calib_t calib;             /**< in force (identity parts where not calibrated) */

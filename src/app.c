@@ -42,9 +42,19 @@ static const char *list_name_P(const char *list, uint8_t n)
     return list;
 }
 
+/* cal=... by cal_status_t; its first word is also mag=none */
+static const char CAL_NAMES[] PROGMEM = "none\0loaded\0invalid\0";
+
 static const char *cal_name_P(cal_status_t cal)
 {
-    return list_name_P(PSTR("none\0loaded\0invalid\0"), (uint8_t)cal);
+    return list_name_P(CAL_NAMES, (uint8_t)cal);
+}
+
+/* A flash string and the end of the line. */
+static NOINLINE void line_P(const char *text_P)
+{
+    term_puts_P(text_P);
+    term_eol();
 }
 
 static void error_line(const char *code_P, const char *text_P)
@@ -52,9 +62,10 @@ static void error_line(const char *code_P, const char *text_P)
     term_puts_P(PSTR("! "));
     term_puts_P(code_P);
     term_putc(' ');
-    term_puts_P(text_P);
-    term_eol();
+    line_P(text_P);
 }
+
+static const char BAD_PACKET[] PROGMEM = "bad-packet";
 
 static void bad_argument(const char *text_P)
 {
@@ -70,13 +81,10 @@ static cal_status_t status_of(cal_store_status_t st, const calib_t *c)
     return (st == CAL_STORE_LOADED && c->flags != 0u) ? CAL_LOADED : CAL_NONE;
 }
 
+/* rec[], rec_n and rec_mag_n: one run of app_t (see app.h) */
 static NOINLINE void rec_clear(app_t *app)
 {
-    for (uint8_t i = 0u; i < 9u; i++) {
-        app->rec[i] = 0.0f;
-    }
-    app->rec_n = 0u;
-    app->rec_mag_n = 0u;
+    memset(app->rec, 0, offsetof(app_t, rec_mag_n) + sizeof app->rec_mag_n - offsetof(app_t, rec));
 }
 
 /* The prediction's half angle is (sum of APP_PREDICT_N raw samples) * k + o per body axis: the
@@ -96,26 +104,15 @@ static void gyro_constants(app_t *app)
 
 void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
 {
+    /* everything not set below starts at zero: no samples, windows, sums or records yet */
+    memset(app, 0, sizeof *app);
     line_reader_init(&app->line);
     app->dev = dev;
+    app->mag_fitted = dev->has_mag;
     app->nvm = nvm;
     app->cal = status_of(cal_store_load(nvm, &app->calib), &app->calib);
     app->stream = STREAM_ANGLES;
     app->rate_hz = APP_RATE_DEFAULT_HZ;
-    app->next_record_ms = 0u;
-    app->have_sample = false;
-    app->have_mag = false;
-    rec_clear(app);
-    app->gyr_started = false;
-    memset(app->win, 0, sizeof app->win);
-    app->win_n = 0u;
-    app->win_mag = false;
-    app->win_ready = 0u;
-    app->cal_pending = 0u;
-    app->corr_n = 0u;
-    app->corr_samples = 0u;
-    app->corr_mag = false;
-    app->pair_n = 0u;
     fusion_init(&app->fus);
     gyro_constants(app);
     calp_init(&app->calp);
@@ -124,7 +121,7 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
 
 static const char *mag_name_P(const app_t *app)
 {
-    return app->dev->has_mag ? PSTR("ak8963") : PSTR("none");
+    return app->mag_fitted ? PSTR("ak8963") : CAL_NAMES;
 }
 
 static void key_P(const char *key_P, const char *value_P)
@@ -135,9 +132,10 @@ static void key_P(const char *key_P, const char *value_P)
     term_puts_P(value_P);
 }
 
-/* " fw=... imu=... mag=... cal=...": shared by @boot and info */
-static void identity(const app_t *app)
+/* "<event> fw=... imu=... mag=... cal=...": shared by @boot and info */
+static void identity(const app_t *app, const char *event_P)
 {
+    term_puts_P(event_P);
     term_puts_P(PSTR(" fw=" FW_VERSION));
     key_P(PSTR("imu"), mpu9250_imu_name_P(app->dev->imu));
     key_P(PSTR("mag"), mag_name_P(app));
@@ -146,8 +144,7 @@ static void identity(const app_t *app)
 
 void app_report_boot(const app_t *app, const char *reset_P)
 {
-    term_puts_P(PSTR("@boot"));
-    identity(app);
+    identity(app, PSTR("@boot"));
     key_P(PSTR("reset"), reset_P);
     term_eol();
 }
@@ -187,8 +184,7 @@ static void cmd_help(void)
 
 static void cmd_info(const app_t *app)
 {
-    term_puts_P(PSTR("= info"));
-    identity(app);
+    identity(app, PSTR("= info"));
     term_puts_P(PSTR(" decl="));
     term_fixed(app->calib.decl_deg, 2u);
     key_P(PSTR("stream"), list_name_P(STREAM_NAMES, (uint8_t)app->stream));
@@ -204,7 +200,7 @@ static NOINLINE bool missing(const app_t *app, bool mag)
         error_line(PSTR("no-imu"), PSTR("no IMU"));
         return true;
     }
-    if (mag && !app->dev->has_mag) {
+    if (mag && !app->mag_fitted) {
         error_line(PSTR("no-mag"), PSTR("no magnetometer"));
         return true;
     }
@@ -222,8 +218,7 @@ static bool cmd_stream(app_t *app, char **argv)
     if (i == (uint8_t)STREAM_OFF || !missing(app, false)) {
         app->stream = (stream_t)i;
         term_puts_P(PSTR("= stream "));
-        term_puts_P(list_name_P(STREAM_NAMES, i));
-        term_eol();
+        line_P(list_name_P(STREAM_NAMES, i));
     }
     return true;
 }
@@ -358,8 +353,7 @@ static NOINLINE void show(const calib_t *c, uint8_t step)
 static void cmd_cal_show(const app_t *app)
 {
     term_puts_P(PSTR("= cal status="));
-    term_puts_P(cal_name_P(app->cal));
-    term_eol();
+    line_P(cal_name_P(app->cal));
     show(&app->calib, 0u);
 }
 
@@ -429,8 +423,7 @@ static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
         next->decl_deg = decl;
         if (save(app, next)) {
             app->cal = CAL_NONE;
-            term_puts_P(PSTR("= cal cleared"));
-            term_eol();
+            line_P(PSTR("= cal cleared"));
         }
     } else {
         bad_argument(PSTR("see help"));
@@ -538,9 +531,9 @@ static NOINLINE float seconds(uint8_t n)
 static NOINLINE void gyro_integrate(app_t *app, float dt)
 {
     float h[3];
-    memcpy(h, app->gyro_dps, sizeof h);
+    const float *w = app->gyro_dps;
     for (float *p = h; p < &h[3]; p++) {
-        *p = *p * (0.5f * 0.01745329252f) * dt;
+        *p = *w++ * (0.5f * 0.01745329252f) * dt;
     }
     quat_turn(app->gyr_q, h);
     if (!quat_normalise(app->gyr_q)) {
@@ -548,10 +541,15 @@ static NOINLINE void gyro_integrate(app_t *app, float dt)
     }
 }
 
+/* A magnetic heading or yaw made a true heading in [0, 360): the declination added. */
+static NOINLINE float true_heading(const app_t *app, float deg)
+{
+    return angles_wrap360(deg + app->calib.decl_deg);
+}
+
 static NOINLINE float heading_of(const app_t *app, const float *mag, float roll, float pitch)
 {
-    return app->dev->has_mag ?
-        angles_wrap360(angles_mag_heading(mag, roll, pitch) + app->calib.decl_deg) : 0.0f;
+    return app->mag_fitted ? true_heading(app, angles_mag_heading(mag, roll, pitch)) : 0.0f;
 }
 
 /* A good MotionCal packet: its hard iron, field and soft iron become the magnetometer
@@ -579,8 +577,7 @@ static NOINLINE void motioncal_apply(app_t *app)
     term_puts_P(PSTR("Cal2:"));
     floats(&app->calib.mag_m[0][0], 9u, 4u);
     term_eol();
-    term_puts_P(PSTR("@cal mag done source=motioncal"));
-    term_eol();
+    line_P(PSTR("@cal mag done source=motioncal"));
 }
 
 void app_feed_byte(app_t *app, uint8_t byte)
@@ -595,7 +592,7 @@ void app_feed_byte(app_t *app, uint8_t byte)
     } else if (ev == MOTIONCAL_GOOD) {
         motioncal_apply(app);
     } else if (ev == MOTIONCAL_BAD) {
-        error_line(PSTR("bad-packet"), PSTR("bad CRC: ignored"));
+        error_line(BAD_PACKET, PSTR("bad CRC: ignored"));
     }
 }
 
@@ -654,7 +651,6 @@ static NOINLINE void window_take(app_t *app)
  * 250 bytes of stack; a sample may arrive while the display is sending, deep in its calls). */
 static NOINLINE void window_done(app_t *app)
 {
-    const mpu9250_t *dev = app->dev;
     const bool win_mag = (app->win_ready & APP_WIN_MAG) != 0u;
     app->win_ready = 0u;
     calib_apply_accel(&app->calib, app->accel_mps2);
@@ -663,13 +659,13 @@ static NOINLINE void window_done(app_t *app)
     rec_add(app, 3u, app->gyro_dps, 3u);
     app->rec_n++;
     app->have_sample = true;
-    if (dev->has_mag && !app->have_mag) {
+    if (app->mag_fitted && !app->have_mag) {
         return;  /* both start where the compass says: wait for its first sample */
     }
     app->corr_samples = (uint8_t)(app->corr_samples + app->win_took);
     if (!app->gyr_started) {
         /* start where the accelerometer and the compass say the board is */
-        quat_from_sample(app->gyr_q, app->accel_mps2, dev->has_mag ? app->mag_ut : 0,
+        quat_from_sample(app->gyr_q, app->accel_mps2, app->mag_fitted ? app->mag_ut : 0,
                          app->calib.decl_deg);
         app->gyr_started = true;
     } else {
@@ -740,7 +736,7 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     }
     /* APP_CAL_SAMPLE, and APP_CAL_MAG with a valid new field sample */
     uint8_t got = APP_CAL_SAMPLE;
-    if (dev->has_mag && raw->mag_new && !raw->mag_overflow) {
+    if (app->mag_fitted && raw->mag_new && !raw->mag_overflow) {
         got = APP_CAL_SAMPLE | APP_CAL_MAG;
     }
     if (calp_is_running(&app->calp)) {
@@ -764,35 +760,19 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     PROFILE_MARK(PROFILE_SAMPLE | PROFILE_END);
 }
 
-static void field(const char *label_P, bool first)
+/* A record's field separator (none before the first) and its label, if it has one. */
+static NOINLINE void field(const char *label_P, bool first)
 {
     if (!first) {
         term_putc(',');
     }
-    term_puts_P(label_P);
-    term_putc(':');
+    if (label_P != 0) {
+        term_puts_P(label_P);
+        term_putc(':');
+    }
 }
 
 static const char LABELS_9[] PROGMEM = "ax\0ay\0az\0gx\0gy\0gz\0mx\0my\0mz\0";
-
-static NOINLINE void record_nine_floats(const app_t *app)
-{
-    for (uint8_t i = 0u; i < 9u; i++) {
-        field(list_name_P(LABELS_9, i), i == 0u);
-        term_fixed(app->rec[i], (i < 3u) ? 3u : 2u);
-    }
-    term_eol();
-}
-
-static NOINLINE void record_raw(const app_t *app)
-{
-    for (uint8_t i = 0u; i < 9u; i++) {
-        field(list_name_P(LABELS_9, i), i == 0u);
-        const int16_t *src = (i < 3u) ? app->raw.accel : (i < 6u) ? app->raw.gyro : app->raw.mag;
-        term_i32(src[i % 3u]);
-    }
-    term_eol();
-}
 
 /* v k rounded to the nearest integer (halves away from zero), clamped to +-2e9 (NaN gives 0):
  * one copy for the MotionCal record and the compass view. The range test and the sign are read
@@ -822,25 +802,42 @@ static NOINLINE int32_t round_scaled(float v, float k)
     return (int32_t)(b.f + half.f);
 }
 
-/* MotionCal's Raw: line: accel 8192 per g, gyro 16 per deg/s, mag 10 per uT, body frame,
- * uncalibrated (MotionCal fits the raw data itself). */
-static NOINLINE void record_motioncal(const app_t *app)
+/* raw: the accelerometer, then the gyro and the magnetometer (one run of mpu9250_raw_t) */
+typedef char record_raw_layout_check[(offsetof(mpu9250_raw_t, mag) ==
+                                      offsetof(mpu9250_raw_t, gyro) + 3u * sizeof(int16_t)) ?
+                                     1 : -1];
+
+/* The records of nine values, accelerometer, gyro and magnetometer: cal (the means of the
+ * record period, calibrated), raw (the last sample's counts), both labelled, and MotionCal's
+ * Raw: line (accel 8192 per g, gyro 16 per deg/s, mag 10 per uT, body frame, uncalibrated:
+ * MotionCal fits the raw data itself). */
+static NOINLINE void record_nine(const app_t *app, stream_t stream)
 {
-    float v[9];
-    raw_body(app, v);
-    memcpy(&v[6], app->mag_uncal_ut, sizeof app->mag_uncal_ut);
     static const float SCALE[3] PROGMEM = { 8192.0f / IMU_G_MPS2, 16.0f, 10.0f };
-    term_puts_P(PSTR("Raw:"));
+    const bool mc = (stream == STREAM_MOTIONCAL);
+    float v[9];
+    if (mc) {
+        raw_body(app, v);
+        memcpy(&v[6], app->mag_uncal_ut, sizeof app->mag_uncal_ut);
+        term_puts_P(PSTR("Raw:"));
+    }
+    const int16_t *src = app->raw.accel;
     for (uint8_t i = 0u; i < 9u; i++) {
-        if (i > 0u) {
-            term_putc(',');
+        if (i == 3u) {
+            src = app->raw.gyro;
         }
-        term_i32(round_scaled(v[i], PGM_READ_FLOAT(&SCALE[i / 3u])));
+        field(mc ? 0 : list_name_P(LABELS_9, i), i == 0u);
+        if (stream == STREAM_CAL) {
+            term_fixed(app->rec[i], (i < 3u) ? 3u : 2u);
+        } else {
+            term_i32(mc ? round_scaled(v[i], PGM_READ_FLOAT(&SCALE[i / 3u])) : *src);
+        }
+        src++;
     }
     term_eol();
 }
 
-/* The labels of both angle records; angles takes entries 6..9, sensors 0..5. */
+/* The labels of both angle records; sensors takes entries 0..5, angles 6..9. */
 static const char ANGLE_LABELS[] PROGMEM =
     "acc_roll\0acc_pitch\0gyr_roll\0gyr_pitch\0gyr_yaw\0mag_heading\0"
     "roll\0pitch\0yaw\0heading\0";
@@ -849,7 +846,9 @@ void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float 
 {
     PROFILE_MARK(PROFILE_EULER);
     fusion_euler(&app->fus, roll_deg, pitch_deg, yaw_deg);
-    *yaw_deg = app->dev->has_mag ? angles_wrap360(*yaw_deg + app->calib.decl_deg) : *yaw_deg;
+    if (app->mag_fitted) {
+        *yaw_deg = true_heading(app, *yaw_deg);
+    }
     PROFILE_MARK(PROFILE_EULER | PROFILE_END);
 }
 
@@ -860,7 +859,7 @@ static int16_t tenths(float deg)
 
 NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
 {
-    const bool mag = app->dev->has_mag;
+    const bool mag = app->mag_fitted;
     uint8_t fl = (app->stream != STREAM_OFF) ? COMPASS_STREAM : 0u;
     const uint8_t all = CALIB_HAS_GYRO | CALIB_HAS_ACCEL | (mag ? CALIB_HAS_MAG : 0u);
     if (app->cal == CAL_LOADED && (app->calib.flags & all) == all) {
@@ -890,20 +889,21 @@ NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
  * paper's experiments (eqs. 6-7, 11-12, 13-14) */
 static NOINLINE void record_angles(const app_t *app, bool sensors)
 {
-    float v[9];
+    /* v[0..5] as the sensors record prints them; the fused angles take the gyro's place (only
+     * one of the two is computed), so angles prints v[2..5] with its own labels */
+    float v[6];
     angles_accel_roll_pitch(app->rec, &v[0], &v[1]);
     v[5] = heading_of(app, &app->rec[6], v[0], v[1]);
     if (sensors) {
         quat_euler(app->gyr_q, &v[2]);   /* each Euler conversion costs about 20,000 cycles */
     } else {
-        app_fused_euler(app, &v[6], &v[7], &v[8]);
+        app_fused_euler(app, &v[2], &v[3], &v[4]);
     }
-    static const uint8_t PICK[2][6] PROGMEM = { { 6u, 7u, 8u, 5u, 0u, 0u },
-                                                { 0u, 1u, 2u, 3u, 4u, 5u } };
-    const uint8_t n = sensors ? 6u : 4u;
-    for (uint8_t i = 0u; i < n; i++) {
-        field(list_name_P(ANGLE_LABELS, (uint8_t)(sensors ? i : 6u + i)), i == 0u);
-        term_fixed(v[PGM_READ_U8(&PICK[sensors ? 1u : 0u][i])], 2u);
+    const uint8_t first = sensors ? 0u : 2u;
+    const uint8_t label = sensors ? 0u : 4u;   /* ANGLE_LABELS: angles from entry 6 */
+    for (uint8_t i = first; i < 6u; i++) {
+        field(list_name_P(ANGLE_LABELS, (uint8_t)(i + label)), i == first);
+        term_fixed(v[i], 2u);
     }
     term_eol();
 }
@@ -931,10 +931,10 @@ void app_tick(app_t *app, uint32_t now_ms)
         PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
     }
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
-        error_line(PSTR("bad-packet"), PSTR("packet cut short: ignored"));
+        error_line(BAD_PACKET, PSTR("packet cut short: ignored"));
     }
     /* no record until every fitted sensor has spoken: never a made-up zero field */
-    if (app->stream == STREAM_OFF || !app->have_sample || (app->dev->has_mag && !app->have_mag)) {
+    if (app->stream == STREAM_OFF || !app->have_sample || (app->mag_fitted && !app->have_mag)) {
         rec_clear(app);
         return;
     }
@@ -960,13 +960,9 @@ void app_tick(app_t *app, uint32_t now_ms)
         record_angles(app, app->stream == STREAM_SENSORS);
         break;
     case STREAM_CAL:
-        record_nine_floats(app);
-        break;
     case STREAM_RAW:
-        record_raw(app);
-        break;
     case STREAM_MOTIONCAL:
-        record_motioncal(app);
+        record_nine(app, app->stream);
         break;
     default:
         break;
