@@ -20,7 +20,8 @@
  * that range draws nothing.
  *
  * Text uses a 5x7 font with a 6-pixel advance (one blank column); codes 32..126 are ASCII,
- * code 127 is the degree sign (GFX_STR_DEGREE), any other byte draws as '?'.
+ * code 127 is the degree sign (GFX_STR_DEGREE). The font stores only the glyphs of the
+ * characters the firmware shows (src/font5x7.c) and '?': any other byte draws as '?'.
  */
 #ifndef GFX_H
 #define GFX_H
@@ -38,9 +39,10 @@
 #define GFX_FONT_W       5     /**< glyph width in pixels (at scale 1) */
 #define GFX_FONT_H       7     /**< glyph height: rows 0..6 of the cell, bit 0 = top */
 #define GFX_FONT_ADVANCE 6     /**< glyph width plus one blank column */
-#define GFX_FONT_FIRST   32    /**< first code in the font table */
-#define GFX_FONT_LAST    127   /**< last code in the font table */
-#define GFX_FONT_GLYPHS  (GFX_FONT_LAST - GFX_FONT_FIRST + 1)
+#define GFX_FONT_FIRST   32    /**< first code the font can hold */
+#define GFX_FONT_LAST    127   /**< last code the font can hold */
+#define GFX_FONT_GROUPS  12    /**< groups of 8 codes in GFX_FONT_FIRST..GFX_FONT_LAST */
+#define GFX_FONT_STORED  56    /**< glyphs stored (src/font5x7.c) */
 #define GFX_SCALE_MAX    4
 
 /* The text widths only read memory: a call whose result is dropped can be dropped; gfx_text()
@@ -65,10 +67,24 @@ typedef struct {
 } gfx_page_t;
 
 /**
- * The font: GFX_FONT_W column bytes per glyph for codes GFX_FONT_FIRST..GFX_FONT_LAST,
- * bit 0 = top row, bit 7 unused; in flash (read with PGM_READ_U8). Generated: src/font5x7.c.
+ * The font: GFX_FONT_W column bytes per stored glyph, in code order, bit 0 = top row, bit 7
+ * unused; in flash (read with PGM_READ_U8). Which codes are stored: gfx_font_map. Both in
+ * src/font5x7.c; gfx_glyph_P() finds a code's glyph.
  */
-extern const uint8_t gfx_font5x7[GFX_FONT_GLYPHS * GFX_FONT_W] PROGMEM;
+extern const uint8_t gfx_font5x7[GFX_FONT_STORED * GFX_FONT_W] PROGMEM;
+
+/**
+ * Per group g of 8 codes from GFX_FONT_FIRST, two bytes: the number of glyphs stored for the
+ * codes before the group, and a mask whose bit k says code GFX_FONT_FIRST + 8 g + k has one.
+ */
+extern const uint8_t gfx_font_map[2u * GFX_FONT_GROUPS] PROGMEM;
+
+/**
+ * @brief The glyph a code draws as: its own, or '?' for a code the font does not store.
+ * @param c any byte
+ * @return GFX_FONT_W column bytes in flash
+ */
+const uint8_t *gfx_glyph_P(uint8_t c);
 
 /**
  * @brief Start drawing a page: clear its buffer and set which rows it covers.
@@ -214,7 +230,7 @@ void gfx_text_draw(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t 
  * @param pg    the page being drawn
  * @param x     left column of the first glyph cell
  * @param y     top row of the glyph cell (the cell is 7*scale rows high)
- * @param s     NUL-terminated string; codes outside 32..127 draw as '?'
+ * @param s     NUL-terminated string; codes without a glyph draw as '?'
  * @param scale magnification 1..GFX_SCALE_MAX (each font pixel becomes scale x scale);
  *              0 counts as 1, larger values as GFX_SCALE_MAX
  * @return the advance in pixels, gfx_text_width(s, scale), so that x += gfx_text(...)

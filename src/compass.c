@@ -97,8 +97,12 @@ static void status_marks(gfx_page_t *pg, uint8_t flags)
     if (pg->page != (uint8_t)(COMPASS_STATUS_Y / GFX_PAGE_ROWS)) {
         return;
     }
-    compass_text_P(pg, COMPASS_PANEL_X, COMPASS_STATUS_Y,
-                   ((flags & COMPASS_CAL) != 0u) ? PSTR("CAL") : PSTR("UNCAL"));
+    /* "CAL" is the end of "UNCAL" */
+    const char *cal = PSTR("UNCAL");
+    if ((flags & COMPASS_CAL) != 0u) {
+        cal += 2;
+    }
+    compass_text_P(pg, COMPASS_PANEL_X, COMPASS_STATUS_Y, cal);
     if ((flags & COMPASS_FAULT) != 0u) {
         /* white on black: a fault is the one mark that must catch the eye */
         compass_text_P(pg, COMPASS_FAULT_X, COMPASS_STATUS_Y, PSTR("!"));
@@ -116,15 +120,14 @@ static void status_marks(gfx_page_t *pg, uint8_t flags)
  * turned: (r cos a, r sin a), as polar() is exactly odd (polar(a + 180 deg) = -polar(a)). */
 static void card(gfx_page_t *pg, uint16_t north_d10)
 {
-    static const char LETTERS[] PROGMEM = "NESW";
-    char s[2];
-    s[1] = '\0';
+    static const char LETTERS[] PROGMEM = "N\0E\0S\0W";
     int16_t dx = polar(north_d10, COMPASS_LETTER_R);
     int16_t dy = (int16_t)-polar((uint16_t)(north_d10 + QUARTER_D10), COMPASS_LETTER_R);
     for (uint8_t k = 0u; k < 4u; k++) {
-        s[0] = (char)PGM_READ_U8(&LETTERS[k]);
-        /* glyph cell centred on the point: 5 x 7 cell, so 2 columns left and 3 rows up */
-        gfx_text(pg, (int16_t)(COMPASS_CX - 2 + dx), (int16_t)(COMPASS_CY - 3 + dy), s, 1u);
+        /* glyph cell centred on the point: 5 x 7 cell, so 2 columns left and 3 rows up (the
+         * cell stays inside the rose: positions fit a byte) */
+        compass_text_P(pg, (uint8_t)(COMPASS_CX - 2 + dx), (uint8_t)(COMPASS_CY - 3 + dy),
+                       &LETTERS[2u * k]);
         const int16_t t = dx;
         dx = (int16_t)-dy;
         dy = t;
@@ -141,9 +144,12 @@ void compass_scene(gfx_page_t *pg, const compass_view_t *v)
     /* lubber mark: the board's nose, fixed at the top of the rose */
     gfx_vline(pg, COMPASS_CX, COMPASS_CY - COMPASS_ROSE_R + 1, 3, true);
     status_marks(pg, v->flags);
-    if (v->heading_d10 < 0 || (v->flags & COMPASS_NO_MAG) != 0u) {
-        gfx_text_P(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, PSTR("---"), COMPASS_HDG_SCALE);
-    } else {
+    /* the heading: "---" from flash, or the digits from RAM, drawn by one call (every text
+     * and the card only set pixels, so the order they are drawn in does not matter) */
+    const char *hdg = PSTR("---");
+    uint8_t mode = COMPASS_HDG_SCALE | GFX_TEXT_FLASH;
+    char buf[4];
+    if (v->heading_d10 >= 0 && (v->flags & COMPASS_NO_MAG) == 0u) {
         const uint16_t h = (uint16_t)v->heading_d10 % FULL_D10;
         card(pg, (uint16_t)(FULL_D10 - h));      /* 1..3600: polar() wraps 3600 to 0 */
         /* whole degrees, rounded; 359.5 and up rounds to 360, shown as 000 */
@@ -151,12 +157,12 @@ void compass_scene(gfx_page_t *pg, const compass_view_t *v)
         if (deg >= 360u) {
             deg = 0u;
         }
-        char buf[4];
         buf[3] = '\0';
-        gfx_text(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, digits_before(&buf[3], deg, 3u),
-                 COMPASS_HDG_SCALE);
+        hdg = digits_before(&buf[3], deg, 3u);
+        mode = COMPASS_HDG_SCALE;
         compass_text_P(pg, COMPASS_DEG_X, COMPASS_HDG_Y, PSTR(GFX_STR_DEGREE));
     }
+    gfx_text_draw(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, hdg, mode);
     angle_line(pg, COMPASS_ROLL_Y, PSTR("R"), v->roll_d10);
     angle_line(pg, COMPASS_PITCH_Y, PSTR("P"), v->pitch_d10);
 }

@@ -41,17 +41,16 @@ static NOINLINE status_t draw_page(const i2c_bus_t *bus, scene_fn scene, const v
     ssd1306_select_cmd(out.select, page);
     uint8_t *chunk = out.select;
     uint8_t len = SSD1306_SELECT_LEN;
-    status_t st;
-    for (uint8_t k = 0u;; k++) {
-        st = bus->transfer(bus->ctx, SSD1306_ADDR, chunk, len, 0, 0u);
-        if (st != STATUS_OK || k == GFX_WIDTH / DISPLAY_CHUNK) {
-            break;
-        }
+    for (;;) {
+        const status_t st = bus->transfer(bus->ctx, SSD1306_ADDR, chunk, len, 0, 0u);
+        /* the last byte sent: after the last chunk, the page's last column */
         chunk += len - 1u;
+        if (st != STATUS_OK || chunk == &out.pg.buf[GFX_WIDTH - 1u]) {
+            return st;
+        }
         *chunk = SSD1306_CTRL_DATA;
         len = DISPLAY_CHUNK + 1u;
     }
-    return st;
 }
 
 static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg, bool hook)

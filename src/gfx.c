@@ -4,8 +4,8 @@
  * page being drawn, so one scene function run over the 8 pages builds the whole picture.
  *
  * Cost model (AVR): each call is made once per page, so primitives first reject pages they
- * cannot touch, then work with whole column bytes where they can (spans, rectangles, text at
- * scale 1) and fall back to single pixels only for lines and circle outlines.
+ * cannot touch, then work with whole column bytes where they can (spans, rectangles, text)
+ * and fall back to single pixels only for lines and circle outlines.
  */
 #include "gfx.h"
 
@@ -213,7 +213,8 @@ void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bo
 /* Midpoint circle over the first octant (0 <= y <= x), mirrored 8 ways. d is the midpoint
  * test x^2 - x + y^2 - r^2, kept incrementally: the midpoint (x - 1/2, y) lies inside the
  * circle exactly when d < 0, otherwise the octant steps one column in. mode: bit 0 = on,
- * bit 1 = fill. Each row is drawn once or twice (identical results: set and clear repeat). */
+ * bit 1 = fill. Pixels are drawn once or more (identical results: set and clear repeat), so
+ * a disc's row is its span and then the span's right end again, as the outline draws it. */
 static GFX_SHARED void circle_walk(gfx_page_t *pg, int16_t cx, int16_t cy, int16_t r,
                                    uint8_t mode)
 {
@@ -232,18 +233,19 @@ static GFX_SHARED void circle_walk(gfx_page_t *pg, int16_t cx, int16_t cy, int16
     while (y <= x) {
         /* rows cy -+ y with the points cx +- x, then rows cy -+ x with cx +- y; a disc fills
          * the span between the two points. Rows off this page have no row bit. */
+        int16_t a = x;
+        int16_t b = (int16_t)-y;
         for (uint8_t k = 0u; k < 4u; k++) {
-            const int16_t a = (k < 2u) ? x : y;
-            const int16_t b = (k < 2u) ? y : x;
-            const int16_t row = (int16_t)(((k & 1u) != 0u) ? cy + b : cy - b);
-            const uint8_t bit = row_bit((uint16_t)((uint16_t)row - (uint16_t)top));
-            if (bit == 0u) {
-                continue;
-            }
-            span(pg, (int16_t)(cx - a), fill ? (int16_t)(2 * a + 1) : 1, bit, on);
-            if (!fill) {
+            const uint8_t bit = row_bit((uint16_t)((uint16_t)(cy + b) - (uint16_t)top));
+            if (bit != 0u) {
+                span(pg, (int16_t)(cx - a), fill ? (int16_t)(2 * a + 1) : 1, bit, on);
                 span(pg, (int16_t)(cx + a), 1, bit, on);
             }
+            if (k == 1u) {
+                b = a;
+                a = y;
+            }
+            b = (int16_t)-b;
         }
         y++;
         d = (int16_t)(d + 2 * y - 1);
@@ -274,6 +276,29 @@ static uint8_t text_width(const char *s, uint8_t scale, bool in_flash)
     return (w > 255u) ? 255u : (uint8_t)w;
 }
 
+/* The glyph number is the count of stored glyphs below the code: the group's count from the
+ * map plus the mask bits below the code's own. A code the font lacks takes '?' (stored). */
+const uint8_t *gfx_glyph_P(uint8_t c)
+{
+    uint8_t k = (uint8_t)(c - GFX_FONT_FIRST);
+    if (k >= 8u * GFX_FONT_GROUPS) {
+        k = (uint8_t)('?' - GFX_FONT_FIRST);
+    }
+    for (;;) {
+        const uint8_t *e = &gfx_font_map[2u * (k >> 3)];
+        uint8_t n = PGM_READ_U8(e);
+        uint8_t have = PGM_READ_U8(e + 1);
+        for (uint8_t b = (uint8_t)(k & 7u); b != 0u; b--) {
+            n = (uint8_t)(n + (have & 1u));
+            have = (uint8_t)(have >> 1);
+        }
+        if ((have & 1u) != 0u) {
+            return &gfx_font5x7[(uint16_t)n * GFX_FONT_W];
+        }
+        k = (uint8_t)('?' - GFX_FONT_FIRST);
+    }
+}
+
 /* Draws the glyphs that touch this page. Drawing stops at the right screen edge, so the
  * running column never leaves int16_t however long the string is. */
 void gfx_text_draw(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t mode)
@@ -284,14 +309,11 @@ void gfx_text_draw(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t 
     if (y >= top + GFX_PAGE_ROWS || y <= top - (int16_t)(GFX_FONT_H * scale)) {
         return;
     }
-    /* at scale 1 a glyph column is its font byte moved by the page row of font row 0 (-6..7):
-     * a multiplication by 2^(that mod 8), keeping the low byte, or the high one when the
-     * glyph starts above the page (one MUL instead of the row walk below) */
+    /* the font row bit each page row shows (0: none): cell row c (font row c / scale) lands
+     * on page row r0 + c. One table for every scale: a glyph column is then gathered the same
+     * way at scale 1 as at 3 (a few hundred cycles a glyph more than a shift at scale 1, for
+     * one code path). */
     const uint8_t r0 = (uint8_t)(y - top);
-    const uint8_t mul = (uint8_t)(1u << (r0 & 7u));
-    const bool high = (r0 & 0x80u) != 0u;
-    /* larger scales: the font row bit each page row shows (0: none); cell row c (font row
-     * c / scale) lands on page row r0 + c */
     uint8_t sel[GFX_PAGE_ROWS];
     memset(sel, 0, sizeof sel);
     {
@@ -313,25 +335,15 @@ void gfx_text_draw(gfx_page_t *pg, int16_t x, int16_t y, const char *s, uint8_t 
         if (c == 0u || x >= GFX_WIDTH) {
             break;
         }
-        c = (uint8_t)(c - GFX_FONT_FIRST);
-        if (c >= GFX_FONT_GLYPHS) {
-            c = (uint8_t)('?' - GFX_FONT_FIRST);
-        }
-        const uint8_t *g = &gfx_font5x7[(uint16_t)c * GFX_FONT_W];
+        const uint8_t *g = gfx_glyph_P(c);
         /* each font column is scale pixel columns: one span of them */
         for (uint8_t n = GFX_FONT_W; n != 0u; n--) {
             const uint8_t bits = PGM_READ_U8(g++);
-            uint8_t mask;
-            if (scale == 1u) {
-                const uint16_t m = (uint16_t)((uint16_t)bits * mul);
-                mask = high ? (uint8_t)(m >> 8) : (uint8_t)m;
-            } else {
-                const uint8_t *t = sel;
-                mask = 0u;
-                for (uint8_t bit = 1u; bit != 0u; bit = (uint8_t)(bit << 1)) {
-                    if ((bits & *t++) != 0u) {
-                        mask |= bit;
-                    }
+            const uint8_t *t = sel;
+            uint8_t mask = 0u;
+            for (uint8_t bit = 1u; bit != 0u; bit = (uint8_t)(bit << 1)) {
+                if ((bits & *t++) != 0u) {
+                    mask |= bit;
                 }
             }
             span(pg, x, scale, mask, OP_SET);

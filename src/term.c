@@ -47,18 +47,18 @@ void term_puts_P(const char *s)
 static void put_digits(uint32_t n, uint8_t decimals)
 {
     char buf[12];
-    uint8_t len = 0u;
+    char *p = buf;
     uint8_t digits = 0u;
     do {
-        buf[len++] = (char)('0' + (uint8_t)(n % 10u));
+        *p++ = (char)('0' + (uint8_t)(n % 10u));
         n /= 10u;
         if (++digits == decimals) {
-            buf[len++] = '.';
+            *p++ = '.';
         }
     } while (n != 0u || digits <= decimals);
-    while (len > 0u) {
-        term_putc(buf[--len]);
-    }
+    do {
+        term_putc(*--p);
+    } while (p != buf);
 }
 
 void term_u32(uint32_t v)

@@ -167,7 +167,7 @@ static bool glyph_at(const frame_t f, int x, int y, char c)
     if (x < 0 || y < 0 || x + GFX_FONT_W > GFX_WIDTH || y + GFX_FONT_H > GFX_HEIGHT) {
         return false;
     }
-    const uint8_t *g = &gfx_font5x7[((uint8_t)c - GFX_FONT_FIRST) * GFX_FONT_W];
+    const uint8_t *g = gfx_glyph_P((uint8_t)c);
     for (int col = 0; col < GFX_FONT_W; col++) {
         for (int row = 0; row < GFX_FONT_H; row++) {
             if (f[y + row][x + col] != ((g[col] >> row) & 1u)) {

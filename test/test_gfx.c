@@ -88,7 +88,7 @@ static int16_t rnd(int16_t lo, int16_t hi)   /* inclusive */
 
 static uint8_t font_col(uint8_t c, int col)
 {
-    return gfx_font5x7[(c - GFX_FONT_FIRST) * GFX_FONT_W + col];
+    return gfx_glyph_P(c)[col];
 }
 
 /* Reference glyph: every font pixel becomes a scale x scale block at (x, y). */
@@ -622,9 +622,22 @@ static void test_gfx_circle_negative_or_huge_radius_draws_nothing(void)
 
 /* ------------------------------------------------------------------ font and text */
 
+/* Whether code c has a glyph of its own ('?' has). */
+static bool font_has(int c)
+{
+    return c == '?' || gfx_glyph_P((uint8_t)c) != gfx_glyph_P('?');
+}
+
 static void test_gfx_font_table_is_well_formed(void)
 {
+    int stored = 0;
     for (int c = GFX_FONT_FIRST; c <= GFX_FONT_LAST; c++) {
+        if (!font_has(c)) {
+            continue;
+        }
+        /* stored in code order, one after the other */
+        CHECK(gfx_glyph_P((uint8_t)c) == &gfx_font5x7[stored * GFX_FONT_W]);
+        stored++;
         int ink = 0;
         for (int col = 0; col < GFX_FONT_W; col++) {
             CHECK_EQ_INT(font_col((uint8_t)c, col) & 0x80, 0);   /* 7 rows only */
@@ -632,12 +645,35 @@ static void test_gfx_font_table_is_well_formed(void)
         }
         CHECK(c == ' ' ? ink == 0 : ink > 0);
         for (int d = GFX_FONT_FIRST; d < c; d++) {
-            CHECK(memcmp(&gfx_font5x7[(c - GFX_FONT_FIRST) * GFX_FONT_W],
-                         &gfx_font5x7[(d - GFX_FONT_FIRST) * GFX_FONT_W], GFX_FONT_W) != 0);
+            if (font_has(d)) {
+                CHECK(memcmp(gfx_glyph_P((uint8_t)c), gfx_glyph_P((uint8_t)d), GFX_FONT_W) != 0);
+            }
         }
     }
+    CHECK_EQ_INT(stored, GFX_FONT_STORED);
     CHECK_EQ_INT(GFX_CHAR_DEGREE, GFX_FONT_LAST);
     CHECK_EQ_INT((uint8_t)GFX_STR_DEGREE[0], GFX_CHAR_DEGREE);
+}
+
+/* Every character of every text the screens show (display.c, compass.c, the IMU and face
+ * names, the version) has its own glyph; a character the font leaves out draws as '?'. */
+static void test_gfx_font_holds_every_shown_character(void)
+{
+    static const char *const shown[] = {
+        "marg-firmware", FW_VERSION, "IMU", "MAG", "CAL", "none", "loaded", "invalid",
+        "mpu9250", "mpu9255", "mpu6500", "ak8963", "check wiring", "CAL GYRO", "CAL ACCEL",
+        "CAL MAG", "keep still", "each face still", "tumble", "left", "x+x-y+y-z+z-", "UNCAL",
+        "!", "S", "---", "0123456789", GFX_STR_DEGREE, "R", "P", ".", "NESW",
+    };
+    for (size_t i = 0; i < sizeof shown / sizeof shown[0]; i++) {
+        for (const char *p = shown[i]; *p != '\0'; p++) {
+            CHECK(font_has((uint8_t)*p));
+        }
+    }
+    CHECK(!font_has('#'));
+    CHECK(gfx_glyph_P('#') == gfx_glyph_P('?'));
+    CHECK(gfx_glyph_P('\x80') == gfx_glyph_P('?'));
+    CHECK(gfx_glyph_P('\0') == gfx_glyph_P('?'));
 }
 
 static void test_gfx_text_width_is_advance_times_scale(void)
@@ -888,6 +924,7 @@ int main(void)
     RUN(test_gfx_fill_circle_is_the_outline_and_its_inside);
     RUN(test_gfx_circle_negative_or_huge_radius_draws_nothing);
     RUN(test_gfx_font_table_is_well_formed);
+    RUN(test_gfx_font_holds_every_shown_character);
     RUN(test_gfx_text_width_is_advance_times_scale);
     RUN(test_gfx_text_glyph_at_scale_1_matches_font_table);
     RUN(test_gfx_text_glyph_at_scale_2_matches_font_table);
