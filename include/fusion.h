@@ -5,8 +5,10 @@
  *
  * Mahony-type complementary filter with the robustness features of x-io Fusion: gyro-bias
  * integral only while still, acceleration rejection, magnetic rejection, both with a recovery
- * timeout, initialisation from the first accelerometer (+ magnetometer) sample and a high gain
- * during start-up. The magnetometer corrects heading only (it never tilts the estimate).
+ * timeout (for the accelerometer, only samples of magnitude g that point elsewhere count
+ * towards it: shaking never makes it trusted again), initialisation from the first
+ * accelerometer (+ magnetometer) sample and a high gain during start-up and while still. The
+ * magnetometer corrects heading only (it never tilts the estimate).
  * The state is a quaternion q(body -> NED); Euler angles are computed only on request.
  */
 #ifndef FUSION_H
@@ -20,6 +22,11 @@
 #define FUSION_KP_ACC 0.5f          /**< accel feedback gain, rad/s per rad of tilt error */
 #define FUSION_KP_MAG 0.1f          /**< mag feedback gain, rad/s per rad of heading error */
 #define FUSION_KI 0.2f              /**< bias integral gain, 1/s^2 (used only while still) */
+#define FUSION_KP_STEADY 2.0f       /**< gain of both corrections once still (and of the
+                                         accelerometer's as long as it stays still) */
+#define FUSION_STEADY_S 0.2f        /**< still this long: the steady gains, s */
+#define FUSION_STEADY_END_S 3.0f    /**< still this long: the magnetometer's gain back to
+                                         FUSION_KP_MAG, s */
 #define FUSION_KP_START 10.0f       /**< gain of both corrections during start-up */
 #define FUSION_START_S 1.5f         /**< start-up duration, s */
 #define FUSION_GRAVITY_MPS2 9.80665f
@@ -28,8 +35,13 @@
 #define FUSION_MAG_REJECT_UT 8.0f   /**< reject mag when its vertical or horizontal part moves */
 #define FUSION_REJECT_HOLD_S 0.1f   /**< a rejection lasts at least this long after a bad one */
 #define FUSION_RECOVERY_S 10.0f     /**< rejected longer than this: accept again (re-learn) */
-#define FUSION_STILL_DPS 5.0f       /**< still when |gyro - bias| is below this, deg/s */
-#define FUSION_STILL_S 0.5f         /**< ... for this long before the bias integral runs, s */
+#define FUSION_STILL_DPS 5.0f       /**< still when |gyro - bias| is below this, deg/s, */
+#define FUSION_STILL_TURN 0.035f     /**< ... and the measured down turned by less than this
+                                         since the last correction, rad (|f| close to g
+                                         tells no vibration from rest: shaking along an axis
+                                         keeps |f| near g for half of every cycle) */
+#define FUSION_STILL_S 1.5f         /**< ... for this long before the bias integral runs, s
+                                         (no bias learning while recovering) */
 /** @} */
 
 /** Filter state, caller-allocated. Treat the fields as read-only. */
@@ -41,13 +53,16 @@ typedef struct {
                                    every sample's half angle until the next correction */
     float bias_fb[3];         /**< integral feedback, rad/s (= -gyro bias) */
     float time_s;             /**< time since the first correction, saturates after start-up */
-    float still_t;            /**< time the board has been still, s (saturates) */
+    float still_t;            /**< time the board has been still, s (saturates at
+                                   FUSION_STEADY_END_S) */
     float acc_hold_t;         /**< accel rejected while > 0, s */
     float acc_bad_t;          /**< accumulated rejection time, for the recovery timeout, s */
     float mag_hold_t;         /**< mag rejected while > 0, s */
     float mag_bad_t;          /**< accumulated mag rejection time, s */
     float mag_ref_v;          /**< learned vertical field (along down), uT */
     float mag_ref_h;          /**< learned horizontal field, uT */
+    float down_prev[3];       /**< the last correction's measured down (unit): stillness
+                                   needs it to stay put */
     float g_lo2;              /**< (g - acc_reject)^2, precomputed */
     float g_hi2;              /**< (g + acc_reject)^2, precomputed */
     float tilt_sin2;          /**< 0.25 * sin^2(acc_reject_deg), precomputed */

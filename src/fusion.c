@@ -74,16 +74,16 @@ static bool vec_is_valid(const float *v, float max)
     return true;
 }
 
-/* fusion_reset() clears the floats from q to mag_ref_h as one run (C99 has no static assert:
+/* fusion_reset() clears the floats from q to down_prev as one run (C99 has no static assert:
  * a negative array size fails the build if the layout changes) */
 typedef char fusion_reset_check[(offsetof(fusion_t, g_lo2) - offsetof(fusion_t, q) ==
-                                 18u * sizeof(float)) ? 1 : -1];
+                                 21u * sizeof(float)) ? 1 : -1];
 
 void fusion_reset(fusion_t *f)
 {
     float *p = f->q;
     /* q, fb_half, bias_fb and the times and references: one float run, then the flags */
-    for (uint8_t i = 0u; i < 18u; i++) {
+    for (uint8_t i = 0u; i < 21u; i++) {
         *p++ = 0.0f;
     }
     f->q[0] = 1.0f;
@@ -121,7 +121,8 @@ enum {
     Q0 = FR(q[0]), Q1 = FR(q[1]), Q2 = FR(q[2]), Q3 = FR(q[3]),
     FB0 = FR(fb_half[0]), FB1 = FR(fb_half[1]), FB2 = FR(fb_half[2]),
     B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]), TIME = FR(time_s),
-    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h), GLO2 = FR(g_lo2), GHI2 = FR(g_hi2),
+    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h),
+    DP0 = FR(down_prev[0]), DP1 = FR(down_prev[1]), DP2 = FR(down_prev[2]), GLO2 = FR(g_lo2), GHI2 = FR(g_hi2),
     TILT2 = FR(tilt_sin2),
     STILL2 = FR(still2), MAG_REJ = FR(mag_reject_ut)
 };
@@ -129,6 +130,7 @@ enum {
  * copied from SCRATCH0, then the inputs and the intermediate vectors. */
 enum {
     C_BMAX = FVM_SPLIT,        /* BIAS_MAX_RADPS */
+    C_TURN2,                   /* FUSION_STILL_TURN^2 */
     AX, AY, AZ,                /* acceleration, then the measured down, unit */
     MX, MY, MZ,                /* field, uT */
     WX, WY, WZ,                /* rate, deg/s, then rad/s with the bias removed */
@@ -186,7 +188,9 @@ enum {
 #define SCALE3(x, y, z, k)                                                           \
     x, k, FVM_MUL, FVM_ST(x), y, k, FVM_MUL, FVM_ST(y), z, k, FVM_MUL, FVM_ST(z)
 
-static const float SCRATCH0[1] PROGMEM = { BIAS_MAX_RADPS };
+static const float SCRATCH0[2] PROGMEM = {
+    BIAS_MAX_RADPS, FUSION_STILL_TURN * FUSION_STILL_TURN
+};
 
 static void scratch_init(float *b)
 {
@@ -237,13 +241,17 @@ static const uint8_t P_MAG_ERR[] PROGMEM = {
     SCALE3(T0, T1, T2, S0), ROW_EAST(MX, MY, MZ), CROSS(T0, T1, T2, MX, MY, MZ, EMX, EMY, EMZ),
     FVM_END
 };
-/* w = rate in rad/s + bias feedback; flag: |w| below the stillness threshold */
+/* w = rate in rad/s + bias feedback; flags: bit 1 |w| below the stillness threshold, bit 0
+ * the measured down (unit, in A) has moved by less than FUSION_STILL_TURN since the last
+ * correction, whose down it replaces */
+#define DIFF2(u, v) u, v, FVM_SUB, FVM_DUP, FVM_MUL
 static const uint8_t P_STILL[] PROGMEM = {
     WX, FVM_K_RAD, FVM_MUL, B0, FVM_ADD, FVM_ST(WX),
     WY, FVM_K_RAD, FVM_MUL, B1, FVM_ADD, FVM_ST(WY),
     WZ, FVM_K_RAD, FVM_MUL, B2, FVM_ADD, FVM_ST(WZ),
     STILL2, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
-    FVM_END
+    C_TURN2, DIFF2(AX, DP0), DIFF2(AY, DP1), FVM_ADD, DIFF2(AZ, DP2), FVM_ADD, FVM_GT,
+    AX, FVM_ST(DP0), AY, FVM_ST(DP1), AZ, FVM_ST(DP2), FVM_END
 };
 /* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half; time_s += DT_START (KA KM
  * from C; KI2 = dt or 0, times 2 FUSION_KI = 2/5 here; HALF = sample_dt, halved here) */
@@ -354,6 +362,8 @@ static const uint8_t P_GATE_RECOVERING[] PROGMEM = {
 static const uint8_t P_GATE_BAD[] PROGMEM = {
     G_HOLD_S, FVM_ST(G_HOLD), G_BAD_T, G_DT, FVM_ADD, FVM_ST(G_BAD_T), GATE_FLAGS
 };
+/* a bad sample that says nothing about the estimate (shaking): hold only */
+static const uint8_t P_GATE_HOLD[] PROGMEM = { G_HOLD_S, FVM_ST(G_HOLD), GATE_FLAGS };
 static const uint8_t P_GATE_GOOD[] PROGMEM = {
     G_HOLD, G_DT, FVM_SUB, FVM_ST(G_HOLD),
     G_BAD_T, G_DT, G_NINTH, FVM_MUL, FVM_SUB, FVM_K_0, FVM_MAX, FVM_ST(G_BAD_T), GATE_FLAGS
@@ -361,8 +371,12 @@ static const uint8_t P_GATE_GOOD[] PROGMEM = {
 
 #define GATE_USED 1u
 #define GATE_RECOVERED 2u
+/* what a sample is to gate(): good (0), bad (hold the rejection), or bad and also evidence that
+ * the estimate is wrong (counts towards the recovery) */
+#define GATE_BAD 1u
+#define GATE_COUNT 2u
 
-static NOINLINE uint8_t gate(fusion_t *f, bool bad, float dt, float *hold, uint8_t recover_flag)
+static NOINLINE uint8_t gate(fusion_t *f, uint8_t bad, float dt, float *hold, uint8_t recover_flag)
 {
     float g[4];   /* GATE_K, then dt */
     memcpy_P(g, GATE_K, sizeof GATE_K);
@@ -373,7 +387,11 @@ static NOINLINE uint8_t gate(fusion_t *f, bool bad, float dt, float *hold, uint8
         }
         return GATE_USED;
     }
-    const uint8_t r = fvm_run(bad ? P_GATE_BAD : P_GATE_GOOD, hold, g);
+    const uint8_t *prog = P_GATE_GOOD;
+    if (bad != 0u) {
+        prog = ((bad & GATE_COUNT) != 0u) ? P_GATE_BAD : P_GATE_HOLD;
+    }
+    const uint8_t r = fvm_run(prog, hold, g);
     if ((r & 2u) != 0u) {
         f->flags |= recover_flag;
         *hold = 0.0f;
@@ -509,8 +527,15 @@ static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bo
     if (unit_scale(P_ACC_N2, f, b)) {
         const uint8_t off = run(P_ACC_ERR, f, b);
         *level = (off & 0x0Cu) == 0u;
-        if ((gate(f, off != 0u && !start, dt_s, &f->acc_hold_t, FLAG_ACC_RECOVER) &
-             GATE_USED) != 0u) {
+        /* Only a sample of magnitude g that points elsewhere while the board rests (still for
+         * FUSION_STEADY_S) is evidence against the estimate and counts towards the recovery;
+         * others are acceleration: shaking for minutes must not make the filter trust it. */
+        uint8_t bad = 0u;
+        if (off != 0u && !start) {
+            bad = (*level && fbits(f->still_t) >= fbits(FUSION_STEADY_S)) ?
+                (GATE_BAD | GATE_COUNT) : GATE_BAD;
+        }
+        if ((gate(f, bad, dt_s, &f->acc_hold_t, FLAG_ACC_RECOVER) & GATE_USED) != 0u) {
             return true;
         }
     }
@@ -536,7 +561,8 @@ static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
     f->flags |= FUSION_FLAG_MAG_REF;
     b[MZ - FVM_SPLIT] = k;
     const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
-    const uint8_t g = gate(f, bad && !start, dt_s, &f->mag_hold_t, FLAG_MAG_RECOVER);
+    const uint8_t g = gate(f, (bad && !start) ? (GATE_BAD | GATE_COUNT) : 0u, dt_s,
+                           &f->mag_hold_t, FLAG_MAG_RECOVER);
     if ((g & GATE_RECOVERED) != 0u) {
         (void)run(P_MAG_RELEARN, f, b);
     }
@@ -547,10 +573,13 @@ static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
     return true;
 }
 
-/* the gains of the feedback, times 2 (the errors are halved): start-up, then running */
-static const float GAINS[2][2] PROGMEM = {
+/* the gains of the feedback (accelerometer, magnetometer), times 2 (the errors are halved):
+ * start-up, moving, the first seconds of stillness, still for longer */
+static const float GAINS[4][2] PROGMEM = {
     { 2.0f * FUSION_KP_START, 2.0f * FUSION_KP_START },
-    { 2.0f * FUSION_KP_ACC, 2.0f * FUSION_KP_MAG }
+    { 2.0f * FUSION_KP_ACC, 2.0f * FUSION_KP_MAG },
+    { 2.0f * FUSION_KP_STEADY, 2.0f * FUSION_KP_STEADY },
+    { 2.0f * FUSION_KP_STEADY, 2.0f * FUSION_KP_MAG }
 };
 
 /* v into dst when it is valid (vec_is_valid) */
@@ -588,9 +617,9 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     const bool acc_used = acc_ok && acc_error(f, b, start, dt_s, &level);
     const bool mag_used = mag_ok && mag_error(f, b, start, dt_s);
 
-    /* bias integral only while still: rate (bias removed) small and |f| close to g */
-    if (level && run(P_STILL, f, b) != 0u) {
-        if (fbits(f->still_t) < fbits(FUSION_STILL_S)) {
+    /* still: rate (bias removed) small, |f| close to g and its direction steady */
+    if (level && run(P_STILL, f, b) == 3u) {
+        if (fbits(f->still_t) < fbits(FUSION_STEADY_END_S)) {   /* (saturates there) */
             f->still_t += dt_s;
         }
     } else {
@@ -611,9 +640,21 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     *dt_start = dt_s;
     *ki2 = 0.0f;
     if (!start) {
-        gains = GAINS[1];
+        /* Still (|f| close to g, no rotation): the gyro adds nothing to the references, so
+         * both gains go up and the error the motion left (mostly the gyro's scale error, up
+         * to 3 % of a turn) is gone within a second. After FUSION_STEADY_END_S the compass's
+         * gain falls back: then it only averages the compass's own errors. */
+        const uint32_t st = fbits(f->still_t);
+        uint8_t row = 1u;
+        if (st >= fbits(FUSION_STEADY_S)) {
+            row = (st >= fbits(FUSION_STEADY_END_S)) ? 3u : 2u;
+        }
+        gains = GAINS[row];
         *dt_start = 0.0f;
-        if (fbits(f->still_t) >= fbits(FUSION_STILL_S) && (acc_used || mag_used)) {
+        /* (not while recovering: the error then is what the rejection let build up, not the
+         * gyro's bias) */
+        if (fbits(f->still_t) >= fbits(FUSION_STILL_S) && (acc_used || mag_used) &&
+            (fl & (FLAG_ACC_RECOVER | FLAG_MAG_RECOVER)) == 0u) {
             fl |= FUSION_FLAG_STILL;
             *ki2 = dt_s;
         }

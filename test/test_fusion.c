@@ -14,6 +14,7 @@
 
 #define G 9.80665
 #define RATE_HZ 100.0
+#define RECOVERY_S ((double)FUSION_RECOVERY_S)
 #define D2R (M_PI / 180.0)
 
 static const double k_field[3] = { 20.0, 0.0, 45.0 };
@@ -291,7 +292,9 @@ static void test_shaking(void)
     double worst = 0.0;
     double worst_acc = 0.0;
     const double u[3] = { 0.6, 0.48, 0.64 };   /* shaking direction, earth frame, unit */
-    for (long i = 0; i < (long)(10.0 * RATE_HZ); i++) {
+    /* three times the recovery time: shaking is no evidence against the estimate, so the
+     * filter must not start trusting the accelerometer again however long it lasts */
+    for (long i = 0; i < (long)(3.0 * RECOVERY_S * RATE_HZ); i++) {
         double t = (double)i / RATE_HZ;
         double amp = 0.5 * G * sin(2.0 * M_PI * 5.0 * t);
         double a[3] = { amp * u[0], amp * u[1], amp * u[2] };
@@ -306,10 +309,99 @@ static void test_shaking(void)
         double ea = tilt_err_deg(qa, q);
         worst_acc = ea > worst_acc ? ea : worst_acc;
     }
-    printf("# shaking 5 Hz, 0.5 g, 10 s: max tilt error %.3f deg (accel-only %.1f deg)\n",
-           worst, worst_acc);
+    printf("# shaking 5 Hz, 0.5 g, %.0f s: max tilt error %.3f deg (accel-only %.1f deg)\n",
+           3.0 * RECOVERY_S, worst, worst_acc);
     CHECK(worst <= 2.0);
     CHECK(worst_acc > 10.0);
+}
+
+/* Shaking along the body x axis of a board pitched 15 deg: |f| stays within 0.1 g of g for
+ * half of every cycle (the vibration and gravity's share along x nearly cancel in the norm)
+ * while its direction swings by up to 30 deg, so the magnitude alone cannot tell this from a
+ * board at rest. With exact sensors any tilt error is the filter's own doing: it must stay
+ * far below the 2 deg bound. */
+static void test_shaking_near_g(void)
+{
+    fusion_t f;
+    fusion_init(&f);
+    quat_t q = q_euler(20, -15, 60);
+    (void)run_still(&f, q, 3.0, k_zero);
+    static const double x_body[3] = { 1.0, 0.0, 0.0 };
+    double u[3];   /* body x in the earth frame: R x = (q* (x) x (x) q)^-1, to_body of q* */
+    to_body(qconj(q), x_body, u);
+    double worst = 0.0;
+    for (long i = 0; i < (long)(3.0 * RECOVERY_S * RATE_HZ); i++) {
+        double amp = 0.5 * G * sin(2.0 * M_PI * 5.0 * (double)i / RATE_HZ);
+        double a[3] = { amp * u[0], amp * u[1], amp * u[2] };
+        float g[3], acc[3], m[3];
+        sensors(q, k_zero, a, k_zero, g, acc, m);
+        fusion_update(&f, g, acc, m, (float)(1.0 / RATE_HZ));
+        double e = tilt_err_deg(est_q(&f), q);
+        worst = e > worst ? e : worst;
+    }
+    printf("# shaking along body x, 5 Hz, 0.5 g, pitch -15, %.0f s: max tilt error %.3f deg\n",
+           3.0 * RECOVERY_S, worst);
+    CHECK(worst <= 0.3);
+}
+
+/* The estimate is wrong (the board tipped by 25 deg with no gyro signal, as after a gyro
+ * glitch) and the accelerometer steadily says so: rejected at first, trusted again after the
+ * recovery time (x-io Fusion's recovery), then corrected. */
+static void test_acc_recovery(void)
+{
+    fusion_t f;
+    fusion_init(&f);
+    quat_t q = q_euler(5, 10, 60);
+    (void)run_still(&f, q, 3.0, k_zero);
+    static const double x_axis[3] = { 1.0, 0.0, 0.0 };
+    q = qmul(q, q_axis(x_axis, 25.0 * D2R));
+    (void)run_still(&f, q, 0.5 * RECOVERY_S, k_zero);
+    const double during = tilt_err_deg(est_q(&f), q);
+    (void)run_still(&f, q, RECOVERY_S + 5.0, k_zero);
+    const double after = tilt_err_deg(est_q(&f), q);
+    printf("# tipped 25 deg unseen: tilt error %.2f deg after %.0f s, %.4f deg after %.0f s\n",
+           during, 0.5 * RECOVERY_S, after, 1.5 * RECOVERY_S + 5.0);
+    CHECK(during > 20.0);
+    CHECK(after < 0.1);
+}
+
+/* A gyro that reads 3 % high (the MPU9250's sensitivity tolerance, never calibrated) turns the
+ * estimate 2.7 deg too far in a 90 deg turn; once the board is still again the error must be
+ * gone (below 1 deg) within 1 s. */
+static void test_turn_scale_error(void)
+{
+    fusion_t f;
+    fusion_init(&f);
+    quat_t q = q_euler(10, -5, 30);
+    (void)run_still(&f, q, 5.0, k_zero);
+    /* a turn about the vertical: its body axis R^T down stays put while turning about it */
+    static const double down[3] = { 0.0, 0.0, 1.0 };
+    double axis[3];
+    to_body(q, down, axis);
+    quat_t step = q_axis(axis, 90.0 * D2R / RATE_HZ);
+    for (long i = 0; i < (long)RATE_HZ; i++) {
+        double w[3] = { axis[0] * 90.0 * D2R * 1.03, axis[1] * 90.0 * D2R * 1.03,
+                        axis[2] * 90.0 * D2R * 1.03 };
+        float g[3], a[3], m[3];
+        q = qmul(q, step);
+        sensors(q, w, k_zero, k_zero, g, a, m);
+        fusion_update(&f, g, a, m, (float)(1.0 / RATE_HZ));
+    }
+    const double turned = head_err_deg(est_q(&f), q);
+    (void)run_still(&f, q, 1.0, k_zero);
+    const double after = head_err_deg(est_q(&f), q);
+    /* the error the turn left is not a bias: what the filter learns from it would turn the
+     * estimate while the accelerometer is rejected next (shaking after a turn) */
+    (void)run_still(&f, q, 5.0, k_zero);
+    float bias[3];
+    fusion_gyro_bias(&f, bias);
+    const double worst_bias = fmax(fabs((double)bias[0]), fmax(fabs((double)bias[1]),
+                                                                 fabs((double)bias[2])));
+    printf("# 90 deg turn, gyro 3 %% high: heading error %.2f deg at its end, %.3f deg 1 s later;"
+           " bias learned from it %.4f deg/s\n", turned, after, worst_bias);
+    CHECK(turned > 2.0);
+    CHECK(after < 1.0);
+    CHECK(worst_bias < 0.01);
 }
 
 static void test_magnet(void)
@@ -518,6 +610,9 @@ int main(void)
     RUN(test_yaw_wrap);
     RUN(test_gyro_bias);
     RUN(test_shaking);
+    RUN(test_shaking_near_g);
+    RUN(test_acc_recovery);
+    RUN(test_turn_scale_error);
     RUN(test_magnet);
     RUN(test_bad_inputs);
     RUN(test_broad);
