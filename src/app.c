@@ -164,7 +164,7 @@ static NOINLINE uint8_t word_index(const char *list_P, const char *word)
 
 /* '\1' stands for the stream usage (the same words as the bad-argument message) */
 static const char HELP[] PROGMEM =
-    "# help info rate decl\n"
+    "# help info rate decl gyro reset\n"
     "# \1\n"
     "# cal gyro|accel|mag|all|abort|show|clear\n";
 
@@ -446,15 +446,32 @@ static bool cmd_decl(app_t *app, char **argv)
     return true;
 }
 
-static const char COMMANDS[] PROGMEM = "help\0info\0stream\0rate\0decl\0cal\0";
-#define COMMAND_COUNT 6u
+/* gyro reset: the gyro-only angles of the sensors stream start again from where the
+ * accelerometer and the compass say the board is (the paper's drift experiment, figs. 10-11,
+ * can be repeated without a reset of the board). Beyond PROTOCOL.md's required set. */
+static const char USAGE_GYRO[] PROGMEM = "gyro reset";
+
+static bool cmd_gyro(app_t *app, char **argv)
+{
+    if (!cmd_word_is(argv[1], USAGE_GYRO + 5)) {
+        return false;
+    }
+    if (!missing(app, false)) {
+        app->gyr_started = false;
+        line_P(PSTR("= gyro reset"));
+    }
+    return true;
+}
+
+static const char COMMANDS[] PROGMEM = "help\0info\0stream\0rate\0decl\0gyro\0cal\0";
+#define COMMAND_COUNT 7u
 /* per command: the words it takes (0: its handler checks them) and its usage */
-static const uint8_t COMMAND_ARGC[COMMAND_COUNT] PROGMEM = { 0u, 1u, 2u, 2u, 2u, 0u };
+static const uint8_t COMMAND_ARGC[COMMAND_COUNT] PROGMEM = { 0u, 1u, 2u, 2u, 2u, 2u, 0u };
 static const char USAGE_INFO[] PROGMEM = "info";
 static const char USAGE_RATE[] PROGMEM = "rate 1..100";
 static const char USAGE_DECL[] PROGMEM = "decl -180..180";
 static const char *const COMMAND_USAGE[COMMAND_COUNT] PROGMEM = {
-    0, USAGE_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, 0
+    0, USAGE_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, USAGE_GYRO, 0
 };
 
 NOINLINE void app_run_line(app_t *app, char *line)
@@ -491,6 +508,9 @@ NOINLINE void app_run_line(app_t *app, char *line)
             break;
         case 4u:
             ok = cmd_decl(app, argv);
+            break;
+        case 5u:
+            ok = cmd_gyro(app, argv);
             break;
         default:
             cmd_cal(app, argc, argv);

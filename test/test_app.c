@@ -417,6 +417,56 @@ static void test_app_angles_record_flat_north(void)
     CHECK_STR(out, "roll:0.00,pitch:0.00,yaw:2.50,heading:2.50\r\n");
 }
 
+/* gyr_roll of the last sensors record in out, or NAN */
+static double last_gyr_roll(void)
+{
+    const char *p = strstr(out, "gyr_roll:");
+    const char *q = p;
+    while (q != NULL) {
+        p = q;
+        q = strstr(p + 1, "gyr_roll:");
+    }
+    return (p != NULL) ? strtod(p + 9, NULL) : (double)NAN;
+}
+
+/* the board rolls at 10 deg/s for n windows, a tick (and so a record at rate 100) after each */
+static void roll_windows(unsigned n, uint32_t *t_ms)
+{
+    for (unsigned i = 0u; i < n; i++) {
+        feed_flat_sample();
+        *t_ms += 10u;
+        app_tick(&app, *t_ms);
+    }
+}
+
+static void test_app_gyro_reset_restarts_the_gyro_angles(void)
+{
+    setup(IMU_MPU9250, true);
+    type("rate 100\n");
+    type("stream sensors\n");
+    uint32_t t = 0u;
+    roll_windows(101u, &t);   /* 1 s after the first window, which starts the integration */
+    const double before = last_gyr_roll();
+    clear();
+    type("gyro reset\n");
+    CHECK_STR(out, "= gyro reset\r\n");
+    roll_windows(11u, &t);    /* 0.1 s after the restart */
+    const double after = last_gyr_roll();
+    printf("# gyro roll at 10 deg/s: %.2f deg after 1 s, %.2f deg 0.1 s after gyro reset\n",
+           before, after);
+    CHECK(fabs(before - 10.0) < 0.2);
+    CHECK(fabs(after - 1.0) < 0.2);
+    const char *bad[] = { "gyro\n", "gyro zero\n", "gyro reset now\n" };
+    for (unsigned i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        clear();
+        type(bad[i]);
+        CHECK_STR(out, "! bad-argument gyro reset\r\n");
+    }
+    setup(IMU_NONE, false);
+    type("gyro reset\n");
+    CHECK(strncmp(out, "! no-imu", 8) == 0);
+}
+
 static void test_app_compass_view_follows_the_attitude_and_status(void)
 {
     compass_view_t v;
@@ -497,6 +547,7 @@ int main(void)
     RUN(test_app_streams_at_the_set_rate);
     RUN(test_app_raw_and_motioncal_records);
     RUN(test_app_angles_record_flat_north);
+    RUN(test_app_gyro_reset_restarts_the_gyro_angles);
     RUN(test_app_compass_view_follows_the_attitude_and_status);
     RUN(test_line_reader_random_bytes_never_overflow);
     RUN(test_cmd_parse_numbers_strictly);
