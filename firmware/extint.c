@@ -5,12 +5,13 @@
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
-#include <util/atomic.h>
 
 #include "extint.h"
 #include "status.h"
 
-static volatile uint16_t s_count;
+/* 8 bits: the count only tells whether edges come (a byte is read in one instruction, so no
+ * critical section either) */
+static volatile uint8_t s_count;
 
 void extint_init(void)
 {
@@ -28,19 +29,15 @@ void extint_init(void)
     EIMSK |= _BV(INT0);
 }
 
-NOINLINE uint16_t extint_count(void)
+uint8_t extint_count(void)
 {
-    uint16_t n = 0u;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        n = s_count;
-    }
-    return n;
+    return s_count;
 }
 
 ISR(INT0_vect)
 {
-    const uint16_t n = s_count;
-    if (n != UINT16_MAX) {
-        s_count = (uint16_t)(n + 1u);
+    const uint8_t n = s_count;
+    if (n != UINT8_MAX) {
+        s_count = (uint8_t)(n + 1u);
     }
 }

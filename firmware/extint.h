@@ -10,7 +10,8 @@
 
 void extint_init(void);
 
-/** @brief Number of edges seen since boot (saturates); 0 means the line may not be wired. */
-uint16_t extint_count(void);
+/** @brief Number of edges seen since boot (saturates at 255); 0 means the line may not be
+ *  wired. */
+uint8_t extint_count(void);
 
 #endif /* EXTINT_H */

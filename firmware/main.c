@@ -101,13 +101,16 @@ enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
 #define MAG_PERIOD_MS 10u        /* the AK8963's 100 Hz */
 
 /* Field order: everything within 63 bytes of the start, so that through a pointer (OPAQUE in
- * serve_sensor) every access is a 2-byte ldd/std. */
+ * serve_sensor) every access is a 2-byte ldd/std. The times are the low 16 bits of
+ * timebase_ms(): they only measure intervals of a few milliseconds (the loop comes by every
+ * few ms, the watchdog bites after 0.5 s), which 16-bit differences give exactly, at half the
+ * code of 32-bit ones. */
 typedef struct {
     uint8_t phase;          /* RD_*: the transfer on the bus */
     uint16_t left;          /* FIFO bytes counted and not read yet */
-    uint32_t started_ms;
-    uint32_t count_ms;
-    uint32_t mag_ms;
+    uint16_t started_ms;
+    uint16_t count_ms;
+    uint16_t mag_ms;
     uint8_t reg[2];
     uint8_t buf[READ_SAMPLES * MPU9250_FIFO_SAMPLE];
     mpu9250_raw_t cur;      /* the latest sample: FIFO data, then the field */
@@ -123,13 +126,25 @@ static reader_t reader;
 #define OPAQUE(ptr) ((void)0)
 #endif
 
-static bool reader_begin(reader_t *r, uint8_t phase, uint8_t wlen, uint8_t rlen, uint32_t now)
+/* The mag comparison in reader_done() reads the AK8963's little-endian bytes as int16_t. */
+#if __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "reader_done() needs a little-endian target"
+#endif
+
+/* Start the reader's transfer of @p phase from register @p reg: @p rlen bytes into buf, or
+ * with rlen = 0 the one write of the reader, reg[0] and the value in reg[1] (the FIFO reset).
+ * One copy for the four transfers; reader_step() has set started_ms to the time of the pass.
+ * The phase is set first, so that nothing but the result is kept across the call. */
+static NOINLINE bool reader_begin(uint8_t phase, uint8_t reg, uint8_t rlen)
 {
-    if (twi_start(MPU9250_ADDR, r->reg, wlen, r->buf, rlen) != STATUS_OK) {
+    reader_t *r = &reader;
+    OPAQUE(r);
+    r->reg[0] = reg;
+    r->phase = phase;
+    if (twi_start(MPU9250_ADDR, r->reg, (rlen == 0u) ? 2u : 1u, r->buf, rlen) != STATUS_OK) {
+        reader.phase = RD_IDLE;
         return false;
     }
-    r->phase = phase;
-    r->started_ms = now;
     return true;
 }
 
@@ -149,11 +164,11 @@ static void reader_done(reader_t *r, uint32_t now)
         const uint16_t n = (uint16_t)(((uint16_t)(r->buf[0] & 0x1Fu) << 8) | r->buf[1]);
         if (n % MPU9250_FIFO_SAMPLE != 0u || n > MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) {
             /* full (samples were dropped) or out of step: empty it and start clean */
-            r->reg[0] = MPU9250_REG_USER_CTRL;
             r->reg[1] = mpu9250_fifo_reset_ctrl(&imu);
             PROFILE_MARK(PROFILE_FIFO_RESET);
             PROFILE_MARK(PROFILE_FIFO_RESET | PROFILE_END);
-            (void)reader_begin(r, RD_RESET, 2u, 0u, now);   /* counted by the profile marker */
+            /* counted by the profile marker */
+            (void)reader_begin(RD_RESET, MPU9250_REG_USER_CTRL, 0u);
             return;
         }
         r->left = n;
@@ -168,25 +183,28 @@ static void reader_done(reader_t *r, uint32_t now)
         PROFILE_MARK(PROFILE_FIFO_READ | PROFILE_END);
     } else if (phase == RD_MAG && imu.has_mag) {   /* (only started with a magnetometer) */
         /* The MPU's master re-reads ST1..ST2 every sample, which clears DRDY within 1 ms of
-         * a measurement: a new measurement is one whose values differ from the last. */
-        int16_t last[3];
-        memcpy(last, cur->mag, sizeof last);
+         * a measurement: a new measurement is one whose values differ from the last. HXL..HZH
+         * (buf[1..6]) are little-endian, the byte order of the AVR's int16_t, so the last
+         * values are compared with the new bytes before these are decoded over them. */
+        const bool changed = memcmp(cur->mag, &r->buf[1], sizeof cur->mag) != 0;
         mpu9250_decode_mag(&imu, r->buf, cur);
-        if (memcmp(last, cur->mag, sizeof last) != 0) {
+        if (changed) {
             cur->mag_new = true;
         }
     }
 }
 
-static void reader_step(reader_t *r, uint32_t now)
+static void reader_step(reader_t *r, uint32_t now_ms)
 {
     if (imu.imu == IMU_NONE) {
         return;
     }
+    const uint16_t now = (uint16_t)now_ms;
     if (r->phase != RD_IDLE) {
         if (!twi_is_busy()) {
-            reader_done(r, now);
-        } else if (now - r->started_ms > BOARD_READ_LIMIT_MS) {
+            r->started_ms = now;   /* for the transfer reader_done() may start */
+            reader_done(r, now_ms);
+        } else if ((uint16_t)(now - r->started_ms) > BOARD_READ_LIMIT_MS) {
             /* bounded: aborts and resets the TWI on time-out (counted in twi_error_count) */
             const status_t st = twi_wait();
             (void)st;
@@ -198,25 +216,24 @@ static void reader_step(reader_t *r, uint32_t now)
     if (twi_is_busy()) {
         return;
     }
+    r->started_ms = now;   /* for the transfer started below, if one is */
     if (r->left >= MPU9250_FIFO_SAMPLE && !app_sample_room(&app, READ_SAMPLES)) {
         /* windows wait for app_tick(): the next samples wait in the FIFO */
     } else if (r->left >= MPU9250_FIFO_SAMPLE) {
-        r->reg[0] = MPU9250_REG_FIFO_DATA;
-        if (r->left >= sizeof r->buf && reader_begin(r, RD_DATA, 1u, sizeof r->buf, now)) {
+        if (r->left >= sizeof r->buf &&
+            reader_begin(RD_DATA, MPU9250_REG_FIFO_DATA, sizeof r->buf)) {
             r->left = (uint16_t)(r->left - sizeof r->buf);
         } else if (r->left < sizeof r->buf) {
             /* one sample left: read it with the next count (a transfer of a fixed size keeps
              * the buffer walk simple) */
             r->left = 0u;
         }
-    } else if (imu.has_mag && now - r->mag_ms >= MAG_PERIOD_MS) {
-        r->reg[0] = MPU9250_REG_MAG_DATA;
-        if (reader_begin(r, RD_MAG, 1u, MPU9250_MAG_DATA_LEN, now)) {
+    } else if (imu.has_mag && (uint16_t)(now - r->mag_ms) >= MAG_PERIOD_MS) {
+        if (reader_begin(RD_MAG, MPU9250_REG_MAG_DATA, MPU9250_MAG_DATA_LEN)) {
             r->mag_ms = now;
         }
-    } else if (now - r->count_ms >= FIFO_COUNT_MS) {
-        r->reg[0] = MPU9250_REG_FIFO_COUNT;
-        if (reader_begin(r, RD_COUNT, 1u, 2u, now)) {
+    } else if ((uint16_t)(now - r->count_ms) >= FIFO_COUNT_MS) {
+        if (reader_begin(RD_COUNT, MPU9250_REG_FIFO_COUNT, 2u)) {
             r->count_ms = now;
         }
     }
@@ -260,15 +277,18 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
     do {
         serve_sensor();
     } while (twi_is_busy() || reader.phase != RD_IDLE);
-    status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
-    const uint32_t t0 = timebase_ms();
-    while (st == STATUS_OK && twi_is_busy()) {
+    const status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
+    if (st != STATUS_OK) {
+        return st;
+    }
+    const uint16_t t0 = (uint16_t)timebase_ms();   /* a bound of ms: 16 bits (reader_t) */
+    while (twi_is_busy()) {
         serve_sensor();
-        if (timebase_ms() - t0 > BOARD_READ_LIMIT_MS) {
+        if ((uint16_t)((uint16_t)timebase_ms() - t0) > BOARD_READ_LIMIT_MS) {
             return twi_wait();   /* bounded: aborts and resets the TWI on time-out */
         }
     }
-    return (st == STATUS_OK) ? twi_result() : st;
+    return twi_result();
 }
 
 /* Set-up and the loop are kept out of main(): whatever gcc inlines into main() stays on the
@@ -325,8 +345,9 @@ static NOINLINE void setup_screen(void)
 
     /* Data-ready: wait a little for the first INT edges; none means the line is not wired. */
     if (imu.imu != IMU_NONE) {
-        const uint32_t t0 = timebase_ms();
-        while (extint_count() == 0u && (timebase_ms() - t0) < BOARD_INT_SETTLE_MS) {
+        const uint16_t t0 = (uint16_t)timebase_ms();
+        while (extint_count() == 0u &&
+               (uint16_t)((uint16_t)timebase_ms() - t0) < BOARD_INT_SETTLE_MS) {
             wdt_kick();
         }
         /* the FIFO is read on the timebase either way: the line is only reported */

@@ -16,6 +16,7 @@
 #define TIMEBASE_OCR0A    249u
 #define TIMEBASE_US_PER_TICK 4u  /* 64 / 16 MHz */
 #define TIMEBASE_US_PER_MS   1000u
+#define TIMEBASE_TICKS_PER_MS (TIMEBASE_OCR0A + 1u)   /* 250 ticks of 4 us */
 
 static volatile uint32_t s_ms;
 
@@ -41,7 +42,8 @@ uint32_t timebase_ms(void)
     return ms;
 }
 
-uint32_t timebase_us(void)
+/** The ms count and TCNT0 of one moment. */
+static inline __attribute__((always_inline)) uint8_t timebase_read(uint32_t *ms_out)
 {
     uint32_t ms = 0u;
     uint8_t ticks = 0u;
@@ -57,8 +59,25 @@ uint32_t timebase_us(void)
             ms++;
         }
     }
+    *ms_out = ms;
+    return ticks;
+}
+
+uint32_t timebase_us(void)
+{
+    uint32_t ms;
+    const uint8_t ticks = timebase_read(&ms);
     /* Wraps every 2^32 us (71.6 min); differences in uint32_t stay right across the wrap. */
     return ms * TIMEBASE_US_PER_MS + (uint16_t)ticks * TIMEBASE_US_PER_TICK;
+}
+
+/** timebase_us() / TIMEBASE_US_PER_TICK, low 16 bits: the delay's spans are short, and 16-bit
+ *  differences of it are exact for them (it wraps every 262 ms). */
+static uint16_t timebase_ticks(void)
+{
+    uint32_t ms;
+    const uint8_t ticks = timebase_read(&ms);
+    return (uint16_t)((uint16_t)ms * TIMEBASE_TICKS_PER_MS + ticks);
 }
 
 /** True when the tick advances: Timer0 clocked, its interrupt enabled, interrupts on. */
@@ -83,9 +102,12 @@ void timebase_delay_ms(uint16_t ms)
         }
         return;
     }
-    const uint32_t start = timebase_us();
-    const uint32_t span = (uint32_t)ms * TIMEBASE_US_PER_MS;
-    while ((timebase_us() - start) < span) {
+    /* a millisecond at a time (250 ticks, the span in 16 bits) */
+    while (ms != 0u) {
+        const uint16_t start = timebase_ticks();
+        while ((uint16_t)(timebase_ticks() - start) < TIMEBASE_TICKS_PER_MS) {
+        }
+        --ms;
     }
 }
 

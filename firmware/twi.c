@@ -11,6 +11,8 @@
  * Interrupt-driven rather than polled because simavr 1.6 never clears TWINT when 1 is written to
  * it (SIMAVR.md, TWI bug 1), while each new status still raises a fresh interrupt.
  */
+#include <stddef.h>
+
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <util/atomic.h>
@@ -93,6 +95,10 @@ typedef struct {
 } twi_state_t;
 
 static volatile twi_state_t s_twi;
+
+/* twi_wait() walks wlen and rlen as a pair. */
+typedef char twi_lens_adjacent[(offsetof(twi_state_t, rlen) == offsetof(twi_state_t, wlen) + 1u)
+                               ? 1 : -1];
 
 /* The state through a pointer gcc cannot fold back into the address: fields are then reached
  * with a displacement (2 bytes) instead of a 16-bit address (4 bytes). */
@@ -197,14 +203,16 @@ status_t twi_wait(void)
 {
     /* A cycle-counted loop rather than timebase_us(): it ends even with Timer0 stopped or
      * interrupts off. Interrupts can only make each step longer, never shorten the bound. */
-    const uint8_t wlen = s_twi.wlen;
-    const uint8_t rlen = s_twi.rlen;
-    uint16_t bytes = (uint16_t)wlen + rlen;
-    bytes += (wlen != 0u) ? 1u : 0u;  /* SLA+W */
-    bytes += (rlen != 0u) ? 1u : 0u;  /* SLA+R */
-    /* (bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) / TWI_WAIT_STEP_US, both terms even */
-    uint16_t steps = (uint16_t)(bytes * (TWI_WAIT_US_PER_BYTE / TWI_WAIT_STEP_US) +
-                                TWI_WAIT_MARGIN_US / TWI_WAIT_STEP_US);
+    /* (bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) / TWI_WAIT_STEP_US, both terms even;
+     * the bytes of each direction that has any, and its address byte (SLA+W, SLA+R) */
+    uint16_t steps = TWI_WAIT_MARGIN_US / TWI_WAIT_STEP_US;
+    for (const volatile uint8_t *len = &s_twi.wlen; len <= &s_twi.rlen; len++) {
+        const uint8_t n = *len;
+        if (n != 0u) {
+            steps = (uint16_t)(steps + ((uint16_t)n + 1u) * (TWI_WAIT_US_PER_BYTE /
+                                                            TWI_WAIT_STEP_US));
+        }
+    }
 
     while (s_twi.phase != TWI_PH_IDLE) {
         if (steps == 0u) {

@@ -3,6 +3,7 @@
  * @brief Two-slot calibration record.
  */
 #include <stddef.h>
+#include <stdint.h>
 #include <string.h>
 #include "cal_store.h"
 #include "crc16.h"
@@ -25,7 +26,7 @@ typedef char calib_floats_first[(offsetof(calib_t, flags) == 4u * N_VALUES &&
                                   OFF_FLAGS == OFF_VALUES + offsetof(calib_t, flags) &&
                                   offsetof(calib_t, accel_offset_mps2) == 0u) ? 1 : -1];
 
-NOINLINE void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN])
+void cal_store_encode(const calib_t *c, uint8_t seq, uint8_t rec[CAL_STORE_RECORD_LEN])
 {
     rec[0] = MAGIC0;
     rec[1] = MAGIC1;
@@ -90,10 +91,15 @@ typedef struct {
     bool blank[2];
     uint8_t seq[2];
     int8_t newest;  /* -1: none valid */
+    bool same;      /* the newest record's values and flags are those of scan()'s @p c */
 } scan_t;
 
-/* Read both slots through @p buf (one record's room); copy the newest valid one to @p newest. */
-static NOINLINE void scan(const nvm_if_t *nvm, scan_t *s, record_buf_t *buf, calib_t *newest)
+/* Read both slots through @p buf (one record's room). With @p load, the newest valid record is
+ * copied to @p c; without, s->same tells whether it holds @p c's values (then it is exactly
+ * the record cal_store_encode() makes of @p c and its sequence number: magic, version and
+ * CRC are checked, and the CRC follows from the rest). */
+static NOINLINE void scan(const nvm_if_t *nvm, scan_t *s, record_buf_t *buf, calib_t *c,
+                          bool load)
 {
     s->newest = -1;
     for (uint8_t i = 0u; i < 2u; i++) {
@@ -102,8 +108,10 @@ static NOINLINE void scan(const nvm_if_t *nvm, scan_t *s, record_buf_t *buf, cal
         s->seq[i] = buf->b[OFF_SEQ];
         if (record_ok(buf->b) && (s->newest < 0 || seq_newer(s->seq[i], s->seq[s->newest]))) {
             s->newest = (int8_t)i;
-            if (newest != 0) {
-                record_copy(buf->b, newest);
+            if (load) {
+                record_copy(buf->b, c);
+            } else {
+                s->same = memcmp(&buf->b[OFF_VALUES], c, 4u * N_VALUES + 1u) == 0;
             }
         }
     }
@@ -113,29 +121,12 @@ cal_store_status_t cal_store_load(const nvm_if_t *nvm, calib_t *out)
 {
     scan_t s;
     record_buf_t buf;
-    scan(nvm, &s, &buf, out);
+    scan(nvm, &s, &buf, out, true);
     if (s.newest >= 0) {
         return CAL_STORE_LOADED;
     }
     calib_identity(out);
     return (s.blank[0] && s.blank[1]) ? CAL_STORE_BLANK : CAL_STORE_INVALID;
-}
-
-/* True when the slot at @p base holds exactly @p rec (compared in small pieces). */
-static bool slot_equals(const nvm_if_t *nvm, uint16_t base, const uint8_t *rec)
-{
-    uint8_t chunk[16];
-    for (uint8_t off = 0u; off < CAL_STORE_RECORD_LEN; off = (uint8_t)(off + sizeof chunk)) {
-        uint8_t n = (uint8_t)(CAL_STORE_RECORD_LEN - off);
-        if (n > sizeof chunk) {
-            n = sizeof chunk;
-        }
-        nvm->read(nvm->ctx, (uint16_t)(base + off), chunk, n);
-        if (memcmp(chunk, &rec[off], n) != 0) {
-            return false;
-        }
-    }
-    return true;
 }
 
 status_t cal_store_save(const nvm_if_t *nvm, const calib_t *c)
@@ -151,12 +142,11 @@ status_t cal_store_save_with(const nvm_if_t *nvm, const calib_t *c, cal_store_bu
     }
     scan_t s;
     uint8_t *rec = scratch->b;
-    scan(nvm, &s, scratch, 0);
+    scan(nvm, &s, scratch, (calib_t *)(uintptr_t)c, false);   /* (only read without load) */
     uint8_t seq = 0u;
     uint8_t target = 0u;
     if (s.newest >= 0) {
-        cal_store_encode(c, s.seq[s.newest], rec);
-        if (slot_equals(nvm, (uint16_t)((uint8_t)s.newest * CAL_STORE_SLOT_SIZE), rec)) {
+        if (s.same) {
             return STATUS_OK;  /* unchanged: no write at all */
         }
         seq = (uint8_t)(s.seq[s.newest] + 1u);

@@ -182,9 +182,9 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
 
     /* The MPU6500 has no AK8963; any other part may still have a dead one (HARDWARE.md 1.1). */
-    dev->has_mag = (kind != (int8_t)IMU_MPU6500) &&
-                   ak8963_setup(bus, dev->asa, &vals[V_USER_CTRL]);  /* set below */
-    if (dev->has_mag) {
+    if ((kind != (int8_t)IMU_MPU6500) &&
+        ak8963_setup(bus, dev->asa, &vals[V_USER_CTRL])) {   /* (that val is set below) */
+        dev->has_mag = true;
         st = write_list(bus, MPU9250_ADDR, MASTER, sizeof MASTER / 2u, vals);
         if (st != STATUS_OK) {
             return st;

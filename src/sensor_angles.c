@@ -77,15 +77,16 @@ void angles_accel_roll_pitch(const float f[3], float *roll_deg, float *pitch_deg
     float b[3];
     (void)fvm_run(P_TILT, (float *)(uintptr_t)f, b);   /* P_TILT only reads bank a */
     /* atan2f(0, 0) is 0 in C99 Annex F and avr-libc: a zero vector gives level, not NaN */
-    const float roll = angles_atan2_deg(b[S_Y - FVM_SPLIT], b[S_X - FVM_SPLIT]);
     *pitch_deg = angles_atan2_deg(f[0], b[S_SP - FVM_SPLIT]);
+    const float roll = angles_atan2_deg(b[S_Y - FVM_SPLIT], b[S_X - FVM_SPLIT]);
     *roll_deg = (roll <= -180.0f) ? 180.0f : roll;   /* PROTOCOL.md: roll in (-180, 180] */
 }
 
-/* sin and cos of an angle in degrees, into s[0] and s[1] */
-static NOINLINE void sin_cos_deg(float deg, float *s)
+/* sin and cos of the angle in degrees at s[0], into s[0] and s[1] (the angle is passed in
+ * its place: the caller keeps no float of its own across the calls) */
+static NOINLINE void sin_cos_deg(float *s)
 {
-    const float r = deg * RAD_PER_DEG;
+    const float r = s[0] * RAD_PER_DEG;
     s[0] = (float)sinf(r);
     s[1] = (float)cosf(r);
 }
@@ -101,8 +102,10 @@ static const uint8_t P_LEVEL[] PROGMEM = {
 float angles_mag_heading(const float m[3], float roll_deg, float pitch_deg)
 {
     float b[6];
-    sin_cos_deg(roll_deg, &b[S_SP - FVM_SPLIT]);
-    sin_cos_deg(pitch_deg, &b[S_ST - FVM_SPLIT]);
+    b[S_SP - FVM_SPLIT] = roll_deg;
+    b[S_ST - FVM_SPLIT] = pitch_deg;
+    sin_cos_deg(&b[S_SP - FVM_SPLIT]);
+    sin_cos_deg(&b[S_ST - FVM_SPLIT]);
     (void)fvm_run(P_LEVEL, (float *)(uintptr_t)m, b);   /* P_LEVEL only reads bank a */
     /* Heading clockwise from magnetic north: the field's east component is -yh in the body. */
     return angles_wrap360(angles_atan2_deg(b[S_Y - FVM_SPLIT], b[S_X - FVM_SPLIT]));
