@@ -41,12 +41,6 @@ typedef char mag_layout_same[(offsetof(calib_t, mag_field_ut) -
                               offsetof(mag_fit_result_t, field) -
                               offsetof(mag_fit_result_t, centre) == 12u * sizeof(float)) ? 1 : -1];
 
-/* avr-libc's fabsf is the double fabs (both 32-bit there): keep the types float */
-static float absf(float x)
-{
-    return (x < 0.0f) ? -x : x;
-}
-
 /* Texts used more than once: one copy each (every PSTR() is an array of its own) */
 static const char S_TIMEOUT[] PROGMEM = "timeout";
 static const char S_FIT[] PROGMEM = "fit";
@@ -61,16 +55,14 @@ const char *calp_face_name_P(uint8_t face)
     return &FACES[3u * (face % 6u)];
 }
 
+/* The sensors' names (the idle state's is "mag", as the switch this replaces had it): where
+ * each starts in SENSORS, by calp_sensor_t */
+static const char SENSORS[] PROGMEM = "mag\0gyro\0accel";
+static const uint8_t SENSOR_AT[4] PROGMEM = { 0u, 4u, 9u, 0u };
+
 static const char *sensor_name_P(calp_sensor_t s)
 {
-    switch (s) {
-    case CALP_GYRO:
-        return PSTR("gyro");
-    case CALP_ACCEL:
-        return PSTR("accel");
-    default:
-        return PSTR("mag");
-    }
+    return &SENSORS[PGM_READ_U8(&SENSOR_AT[(uint8_t)s & 3u])];
 }
 
 static void event(calp_sensor_t s, const char *what_P)
@@ -248,12 +240,20 @@ static calp_event_t finish(calp_t *p)
     return CALP_DONE;
 }
 
+/* A procedure's result starts as the calibration in force with its own sensor's part marked
+ * measured; the caller fills that part in (on a failure *out is not used). */
+static NOINLINE void draft(calib_t *out, const calib_t *cal, uint8_t has)
+{
+    *out = *cal;
+    out->flags |= has;
+}
+
 /* ------------------------------------------------------------------ stillness */
 
 /* The stillness test runs on the float stack machine (fvm.h): about 20 float operations per
  * block, a byte each in flash instead of a call each. Bank a is one sensor's part of the block
- * (its 3 sums, 3 sums of squares and 3 previous means, in this order), bank b the scratch: 1/n
- * and the sensor's two limits from C, then the mean of the axis. */
+ * (its 3 sums, 3 sums of squares and 3 previous means, in this order), bank b the scratch: the
+ * sensor's two limits and n from C, then 1/n and the mean of the axis. */
 typedef char block_layout_same[(offsetof(calp_block_t, g_sq) - offsetof(calp_block_t, g_sum) ==
                                 3u * sizeof(float) &&
                                 offsetof(calp_block_t, g_prev) - offsetof(calp_block_t, g_sum) ==
@@ -265,15 +265,16 @@ typedef char block_layout_same[(offsetof(calp_block_t, g_sq) - offsetof(calp_blo
                                 offsetof(calp_block_t, a_prev) - offsetof(calp_block_t, a_sum) ==
                                 6u * sizeof(float)) ? 1 : -1];
 enum { B_SUM = 0, B_SQ = 3, B_PREV = 6 };
-enum { K_INV_N = FVM_SPLIT, K_VAR_MAX, K_DRIFT_MAX, K_MEAN };
+enum { K_INV_N = FVM_SPLIT, K_VAR_MAX, K_DRIFT_MAX, K_MEAN, K_N };
 /* one axis: m = sum / n; flags: variance sq / n - m^2 above its limit, then |m - prev| above
  * its limit; prev = m */
 #define STILL_AXIS(i)                                                                       \
     B_SUM + (i), K_INV_N, FVM_MUL, FVM_ST(K_MEAN),                                         \
     B_SQ + (i), K_INV_N, FVM_MUL, K_MEAN, K_MEAN, FVM_MUL, FVM_SUB, K_VAR_MAX, FVM_GT,     \
     K_MEAN, B_PREV + (i), FVM_SUB, FVM_ABS, K_DRIFT_MAX, FVM_GT, K_MEAN, FVM_ST(B_PREV + (i))
-static const uint8_t P_BLOCK_STILL[] PROGMEM = { STILL_AXIS(0), STILL_AXIS(1), STILL_AXIS(2),
-                                           FVM_END };
+static const uint8_t P_BLOCK_STILL[] PROGMEM = { FVM_K_1, K_N, FVM_DIV, FVM_ST(K_INV_N),
+                                                 STILL_AXIS(0), STILL_AXIS(1), STILL_AXIS(2),
+                                                 FVM_END };
 #define STILL_VAR_FLAGS 0x2Au    /* bits 5, 3, 1: the variance of axes 0, 1, 2 */
 #define STILL_ALL_FLAGS 0x3Fu    /* and bits 4, 2, 0: their drift */
 
@@ -288,8 +289,8 @@ static const float STILL_LIMITS[2][2] PROGMEM = {
  * both sensors) */
 static bool block_is_still(calp_block_t *b)
 {
-    float k[4];
-    k[0] = 1.0f / (float)b->n;
+    float k[5];
+    k[K_N - FVM_SPLIT] = (float)b->n;   /* 1 / n by the program (each sensor's run alike) */
     const uint8_t mask = b->have_prev ? STILL_ALL_FLAGS : STILL_VAR_FLAGS;
     uint8_t moved = 0u;
     float *part = b->g_sum;
@@ -302,13 +303,17 @@ static bool block_is_still(calp_block_t *b)
     return moved == 0u;
 }
 
-/* The mean over the consecutive still blocks: out = sum / sum_n, each axis. */
+/* The mean over the consecutive still blocks: out = sum / sum_n, each axis, on the float stack
+ * machine (bank a the sums, bank b out, which holds n until the three quotients are stored). */
+static const uint8_t P_MEAN[] PROGMEM = {
+    0u, FVM_SPLIT, FVM_DIV, 1u, FVM_SPLIT, FVM_DIV, 2u, FVM_SPLIT, FVM_DIV,
+    FVM_ST(FVM_SPLIT + 2u), FVM_ST(FVM_SPLIT + 1u), FVM_ST(FVM_SPLIT), FVM_END
+};
+
 static NOINLINE void still_mean(const float *sum, uint32_t n, float *out)
 {
-    const float fn = (float)n;
-    for (uint8_t i = 0u; i < 3u; i++) {
-        *out++ = *sum++ / fn;
-    }
+    *out = (float)n;
+    (void)fvm_run(P_MEAN, (float *)(uintptr_t)sum, out);   /* reads bank a only */
 }
 
 /* ------------------------------------------------------------------ gyro */
@@ -322,9 +327,8 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t el_ms, const cali
         }
         sums_reset(p);
     } else if (p->still_blocks >= CALP_GYRO_STILL_MS / CALP_BLOCK_MS) {
-        *out = *cal;
+        draft(out, cal, CALIB_HAS_GYRO);
         still_mean(p->gyr_sum, p->sum_n, out->gyro_bias_dps);
-        out->flags |= CALIB_HAS_GYRO;
         event(CALP_GYRO, PSTR("done bias="));
         vec(out->gyro_bias_dps, 3u, 3u);
         term_puts_P(S_SAMPLES);
@@ -340,12 +344,6 @@ static calp_event_t gyro_block(calp_t *p, bool still, uint32_t el_ms, const cali
 }
 
 /* ------------------------------------------------------------------ accelerometer */
-
-/* |v| < lim, false for NaN */
-static bool is_within(float v, float lim)
-{
-    return absf(v) < lim;
-}
 
 /* One row of the six-face solve on the float stack machine (fvm.h): bank a is component i of
  * the faces (face j+ at 6 j, j- at 6 j + 3: a walk down column i of mean), bank b the row S_i0
@@ -369,6 +367,12 @@ static const float SOLVE_K[R_TOL_B + 1 - R_HALF_G] PROGMEM = {
  * offset (entry 0 in bits 6 and 5, entry 1 in 4 and 3, entry 2 in 2 and 1, the offset bit 0) */
 static const uint8_t SOLVE_NEED[3] PROGMEM = { 0x4Bu, 0x33u, 0x2Du };
 
+/* |det S| > 0.5 (false for NaN), then det S replaced by 1 / det S (bank a and b the one
+ * float) */
+static const uint8_t P_INV_DET[] PROGMEM = {
+    0u, FVM_ABS, FVM_K_HALF, FVM_GT, FVM_K_1, 0u, FVM_DIV, FVM_ST(0u), FVM_END
+};
+
 bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
 {
     /* Face j+ (body axis j down) sees f = -g e_j, face j- sees +g e_j. With raw = S f + b:
@@ -391,12 +395,12 @@ bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
         offset[i] = b[R_B - FVM_SPLIT];
     }
     /* M = S^-1 = adj S / det S; |det S| must exceed 0.5 (no accelerometer has scales that
-     * small): is_within(0.5, |d|) is 0.5 < |d|, false for NaN */
-    const float d = mag_fit_adj3((const float(*)[3])s, m);
-    if (!is_within(0.5f, absf(d))) {
+     * small), false for NaN */
+    float d = mag_fit_adj3((const float(*)[3])s, m);
+    if (fvm_run(P_INV_DET, &d, &d) == 0u) {
         return false;
     }
-    mag_fit_scale(&m[0][0], 9u, 1.0f / d);
+    mag_fit_scale(&m[0][0], 9u, d);
     return true;
 }
 
@@ -456,13 +460,12 @@ static const float RESIDUAL_K[2] PROGMEM = { IMU_G_MPS2, 1000.0f / IMU_G_MPS2 };
 
 static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *out)
 {
-    *out = *cal;  /* solved in place: on a failure *out is not used */
+    draft(out, cal, CALIB_HAS_ACCEL);  /* solved in place: on a failure *out is not used */
     float *offset = out->accel_offset_mps2;
     if (!calp_accel_solve(p->u.accel.mean, offset, out->accel_m)) {
         say_P(PSTR("Faces not flat?"));
         return fail(p, S_FIT);
     }
-    out->flags |= CALIB_HAS_ACCEL;
     float v[V_RES + 1 - FVM_SPLIT];
     event(CALP_ACCEL, S_DONE_OFFSET);
     vec(offset, 3u, 4u);
@@ -580,6 +583,14 @@ static void mag_frame(const uint8_t asa[3], float t[3][3])
     t[2][2] = d[2];
 }
 
+/* What a refusal says, by status (MAG_FIT_ERR_SAMPLES -1 first): the coverage refusal that
+ * reaches here comes from the spread gate ("one-sided"); the others are no ellipsoid */
+static const char REFUSALS[] PROGMEM = "no ellipsoid\0one-sided\0residual\0field";
+static const uint8_t REFUSAL_AT[8] PROGMEM = { 0u, 13u, 0u, 0u, 23u, 32u, 0u, 0u };
+typedef char refusal_order[(MAG_FIT_ERR_SAMPLES == -1 && MAG_FIT_ERR_COVERAGE == -2 &&
+                            MAG_FIT_ERR_RESIDUAL == -5 && MAG_FIT_ERR_FIELD == -6 &&
+                            MAG_FIT_ERR_STATE == -7) ? 1 : -1];
+
 static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const calib_t *cal,
                                         calib_t *out)
 {
@@ -590,19 +601,15 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
     const mag_fit_result_t *fig = body;
     if (st != MAG_FIT_OK) {
         term_puts_P(PSTR("# Fit refused: "));
-        term_puts_P(st == MAG_FIT_ERR_COVERAGE ? PSTR("one-sided") :
-                    st == MAG_FIT_ERR_RESIDUAL ? PSTR("residual") :
-                    st == MAG_FIT_ERR_FIELD ? PSTR("field") :
-                    PSTR("no ellipsoid"));
+        term_puts_P(&REFUSALS[PGM_READ_U8(&REFUSAL_AT[(uint8_t)(-1 - (int8_t)st) & 7u])]);
         term_puts_P(PSTR(", residual % "));
         term_fixed(fig->residual_pct, 2u);
         term_eol();
         return fail(p, st == MAG_FIT_ERR_COVERAGE ? S_COVERAGE : S_FIT);
     }
-    *out = *cal;
+    draft(out, cal, CALIB_HAS_MAG);
     /* centre, w, field lie in the same order in both (checked below at compile time) */
     memcpy(out->mag_offset_ut, body->centre, MAG_FLOATS * sizeof(float));
-    out->flags |= CALIB_HAS_MAG;
     event(CALP_MAG, S_DONE_OFFSET);
     vec(body->centre, 3u, 2u);
     term_puts_P(PSTR(" field="));
@@ -656,16 +663,19 @@ static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t el_ms, const calib_t *
 
 /* ------------------------------------------------------------------ feeding */
 
+/* A still block joins the sums of the episode: acc_sum += a_sum, gyr_sum += g_sum, on the
+ * float stack machine (bank a acc_sum and gyr_sum, adjacent; bank b the block from g_sum). */
+typedef char still_sums_adjacent[(offsetof(calp_t, gyr_sum) - offsetof(calp_t, acc_sum) ==
+                                  3u * sizeof(float)) ? 1 : -1];
+#define SUMS_ADD(i, src) (i), FVM_SPLIT + (src), FVM_ADD, FVM_ST(i)
+static const uint8_t P_SUMS_ADD[] PROGMEM = {
+    SUMS_ADD(0u, 9u), SUMS_ADD(1u, 10u), SUMS_ADD(2u, 11u),
+    SUMS_ADD(3u, 0u), SUMS_ADD(4u, 1u), SUMS_ADD(5u, 2u), FVM_END
+};
+
 /* sum[0..2] += v, sum[3..5] += v^2 (g_sum/g_sq and a_sum/a_sq are adjacent). A pointer walk:
  * avr-gcc 5.4 with -flto miscompiled the indexed form of such loops (r31 taken as a scratch
  * while Z still held a live address). */
-static NOINLINE void vec_add(float *sum, const float *v)
-{
-    for (uint8_t i = 0u; i < 3u; i++) {
-        *sum++ += *v++;
-    }
-}
-
 static NOINLINE void block_add(float *sum, const float *v)
 {
     for (uint8_t i = 0u; i < 3u; i++) {
@@ -699,8 +709,7 @@ KEEP_PTR calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3
     }
     const bool still = block_is_still(b);
     if (still) {
-        vec_add(p->acc_sum, b->a_sum);
-        vec_add(p->gyr_sum, b->g_sum);
+        (void)fvm_run(P_SUMS_ADD, p->acc_sum, b->g_sum);
         p->sum_n += b->n;
         p->still_blocks++;
     }

@@ -264,6 +264,13 @@ NOINLINE float mag_fit_adj3(const float m[3][3], float out[3][3])
     return mag_fit_dot(m[0], &out[0][0], 3u, 1u, 3u);
 }
 
+/* *det = det m, out = adj(m): the solve keeps its determinants in the solver (one store
+ * here instead of one at each step) */
+static NOINLINE void adj_det(const float m[3][3], float out[3][3], float *det)
+{
+    *det = mag_fit_adj3(m, out);
+}
+
 /* x = x / 2 + c y^T with c = 0.5 / *det: the averaging step of the Denman-Beavers and polar
  * iterations, y an adjugate and *det its determinant (the one division here, not at each
  * caller). */
@@ -394,11 +401,15 @@ bool mag_fit_add(mag_fit_t *fit, const int16_t m[3])
      * cut that makes the nine solid angles equal to 2.5 % (centre +1.2, edge -2.5, corner
      * +2.2 %). */
     if (vmax != 0) {
+        /* the cell from the two other axes in index order (any fixed order numbers the nine
+         * cells of a face one to one: only the count of bins is ever read) */
         uint8_t bin = (uint8_t)(2u * ax + ((v[ax] < 0) ? 1u : 0u));
-        for (uint8_t j = 1u; j <= 2u; j++) {
-            const uint8_t o = (uint8_t)((ax + j >= 3u) ? ax + j - 3u : ax + j);
-            const int16_t w = (int16_t)(4 * v[o]);
-            bin = (uint8_t)(bin * 3u + ((w > vmax) ? 2u : ((w < -vmax) ? 0u : 1u)));
+        const int16_t *vo = v;
+        for (uint8_t o = 0u; o < 3u; o++) {
+            const int16_t w = (int16_t)(4 * *vo++);
+            if (o != ax) {
+                bin = (uint8_t)(bin * 3u + ((w > vmax) ? 2u : ((w < -vmax) ? 0u : 1u)));
+            }
         }
         fit->bins[bin >> 3] |= (uint8_t)(1u << (bin & 7u));
     }
@@ -765,7 +776,7 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
             /* A and b (rows 0..2 of l are free now) */
             (void)fvm_run(P_AB, &a[0][0], p);
             /* A > 0? Its adjugate here, so that the centre's step stays short. */
-            sv->u.e.d = mag_fit_adj3((const float(*)[3])a, g);
+            adj_det((const float(*)[3])a, g, &sv->u.e.d);
             if (run(sv, P_POSDEF) != 7u) {
                 return finish(sv, MAG_FIT_ERR_NOT_ELLIPSOID);
             }
@@ -790,7 +801,7 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
          * then): centre_y = T centre, A_y = T^-T A T^-1 into res.w, det A_y = det A / det^2 T.
          * A stays for the spread: C A has the eigenvalues of C_y A_y = T C A T^-1. */
         if (idx == 0u) {
-            sv->u.e.dz = mag_fit_adj3((const float(*)[3])w, g); /* g = det T T^-1 */
+            adj_det((const float(*)[3])w, g, &sv->u.e.dz); /* g = det T T^-1 */
         } else if (idx == 1u) {
             mat3_mul((const float(*)[3])a, (const float(*)[3])g, h, 0u);
             float *mu = sv->u.e.mu;
@@ -831,9 +842,9 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
             if (idx != 0u) {
                 mix(w, (const float(*)[3])h, &sv->u.e.dz);
             }
-            sv->u.e.dy = mag_fit_adj3((const float(*)[3])w, g);
+            adj_det((const float(*)[3])w, g, &sv->u.e.dy);
         } else {
-            sv->u.e.dz = mag_fit_adj3((const float(*)[3])z, h);
+            adj_det((const float(*)[3])z, h, &sv->u.e.dz);
             mix(z, (const float(*)[3])g, &sv->u.e.dy);
         }
         count = 2u * SQRT_ITER + 1u;
@@ -854,7 +865,7 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
     case PH_LMIN:
         /* Newton on f(lambda) = det(M - lambda I), f' = -tr adj(M - lambda I), M's eigenvalues
          * real and positive: convex and decreasing below the smallest, so monotone from 0. */
-        sv->u.e.t = mag_fit_adj3((const float(*)[3])z, h);
+        adj_det((const float(*)[3])z, h, &sv->u.e.t);
         (void)run(sv, P_LMIN);
         count = LMIN_ITER;
         break;
