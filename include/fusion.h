@@ -25,8 +25,10 @@
 #define FUSION_KP_STEADY 2.0f       /**< gain of both corrections once still (and of the
                                          accelerometer's as long as it stays still) */
 #define FUSION_STEADY_S 0.2f        /**< still this long: the steady gains, s */
-#define FUSION_STEADY_END_S 3.0f    /**< still this long: the magnetometer's gain back to
-                                         FUSION_KP_MAG, s */
+#define FUSION_STEADY_END_S 3.0f    /**< still this long: the magnetometer's gain down to
+                                         FUSION_KP_MAG_STILL, s */
+#define FUSION_KP_MAG_STILL 0.5f    /**< mag gain still for longer (its bias loop with
+                                         FUSION_KI damped: zeta 0.56) */
 #define FUSION_KP_START 10.0f       /**< gain of both corrections during start-up */
 #define FUSION_START_S 1.5f         /**< start-up duration, s */
 #define FUSION_GRAVITY_MPS2 9.80665f

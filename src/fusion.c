@@ -579,7 +579,7 @@ static const float GAINS[4][2] PROGMEM = {
     { 2.0f * FUSION_KP_START, 2.0f * FUSION_KP_START },
     { 2.0f * FUSION_KP_ACC, 2.0f * FUSION_KP_MAG },
     { 2.0f * FUSION_KP_STEADY, 2.0f * FUSION_KP_STEADY },
-    { 2.0f * FUSION_KP_STEADY, 2.0f * FUSION_KP_MAG }
+    { 2.0f * FUSION_KP_STEADY, 2.0f * FUSION_KP_MAG_STILL }
 };
 
 /* v into dst when it is valid (vec_is_valid) */

@@ -283,6 +283,28 @@ static void test_gyro_bias(void)
     /* the mag-less case: bias learned on the tilt axes only; no NaN, tilt still right */
 }
 
+/* A gyro bias about the vertical is learned through the compass alone; the loop (gain and
+ * integral) must be damped: from 20 s after power-on the heading stays within 0.2 deg of the
+ * truth instead of swinging about it (an underdamped loop turns compass noise into slow
+ * swings of a degree). */
+static void test_yaw_bias_settles(void)
+{
+    fusion_t f;
+    fusion_init(&f);
+    quat_t q = q_euler(3, -2, 120);
+    static const double bias[3] = { 0.0, 0.0, 1.5 };
+    (void)run_still(&f, q, 20.0, bias);
+    double worst = 0.0;
+    for (int i = 0; i < 30; i++) {
+        (void)run_still(&f, q, 1.0, bias);
+        const double e = head_err_deg(est_q(&f), q);
+        worst = e > worst ? e : worst;
+    }
+    printf("# yaw bias 1.5 deg/s, still: heading error at most %.3f deg from 20 s to 50 s\n",
+           worst);
+    CHECK(worst < 0.2);
+}
+
 static void test_shaking(void)
 {
     fusion_t f;
@@ -609,6 +631,7 @@ int main(void)
     RUN(test_pitch_through_pole);
     RUN(test_yaw_wrap);
     RUN(test_gyro_bias);
+    RUN(test_yaw_bias_settles);
     RUN(test_shaking);
     RUN(test_shaking_near_g);
     RUN(test_acc_recovery);
