@@ -6,6 +6,7 @@
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
 #include <stdbool.h>
 #include <string.h>
 
@@ -362,6 +363,34 @@ static uint16_t shown;     /* what the OLED shows: 0 = the compass */
 static uint32_t frame_ms;  /* when the next compass frame is due */
 
 /* One pass of the loop: the work, then the display when it is due. */
+/*
+ * Nothing left to do until an interrupt (the timer's millisecond, a bus byte, a received
+ * byte): the CPU sleeps in idle mode, where the timer, the TWI and the USART run on. All work
+ * of the loop is started by one of those: FIFO counts, field reads, records and frames by the
+ * time, data by the end of a transfer. Only two things may be left over from the pass that
+ * has just ended: a transfer that has ended (the reader hands it over on its next pass) and
+ * counted samples it has not started to read. The test and the sleep are one step with
+ * interrupts off: SEI lets SLEEP run before any interrupt, so one that is already pending
+ * wakes it at once and none is missed. The profile's sleep stage includes the interrupt that
+ * ends it (about a hundred cycles).
+ */
+static void idle(void)
+{
+    const reader_t *r = &reader;
+    cli();
+    const bool work = uart_rx_pending() ||
+        ((r->phase != RD_IDLE) ? !twi_is_busy() : (r->left >= MPU9250_FIFO_SAMPLE));
+    if (!work) {
+        PROFILE_MARK(PROFILE_SLEEP);
+        sleep_enable();   /* SMCR's mode bits are 0 after reset: idle */
+        sei();
+        sleep_cpu();
+        sleep_disable();
+        PROFILE_MARK(PROFILE_SLEEP | PROFILE_END);
+    }
+    sei();
+}
+
 static NOINLINE void loop_once(void)
 {
     {
@@ -389,6 +418,7 @@ static NOINLINE void loop_once(void)
         }
         shown = state;
     }
+    idle();
 }
 
 int main(void)

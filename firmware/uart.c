@@ -71,6 +71,11 @@ int16_t uart_getc(void)
     return (int16_t)c;
 }
 
+bool uart_rx_pending(void)
+{
+    return s_rx_tail != s_rx_head;
+}
+
 /** Bounded wait for UDRE0 (transmit data register empty). */
 static bool uart_wait_udre(void)
 {

@@ -28,6 +28,10 @@ void uart_puts_P(const char *s);
 /** @brief Free space in the transmit ring, in bytes. */
 uint8_t uart_tx_free(void);
 
+/** @brief True when a received byte waits in the ring (call with interrupts off to decide
+ * whether to sleep: the RX interrupt cannot slip in between). */
+bool uart_rx_pending(void);
+
 /** @brief True (once, then cleared) if received bytes were lost because the ring was full. */
 bool uart_rx_overflow_take(void);
 

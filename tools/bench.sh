@@ -66,23 +66,34 @@ stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
     secs=$(awk -v n="$samples" 'BEGIN { printf "%.3f", n / 1000 }')
     printf "%-52s %s\n" "samples read (all, at the MPU9250's 1 kHz)" "$samples in $secs s"
     busy=0
+    idle=0
     for row in "0x03 sample: window sums, prediction every 2nd" \
                "0x04 prediction (quaternion turn, in the above)" \
                "0x05 window: means, calibration, gyro-only, correction" \
                "0x06 correction (in the above)" \
                "0x07 record: Euler angles, formatting" \
                "0x09 OLED page render (128 columns)" \
-               "0x0f OLED compass frame (all, incl. waits)"; do
+               "0x0f OLED compass frame (all, incl. waits)" \
+               "0x0b idle: asleep (with the interrupt that wakes it)"; do
         m=${row%% *}; name=${row#* }
         set -- $(stage "$m")
         [ $# -eq 3 ] || continue
         rate=$(awk -v n="$1" -v s="$secs" 'BEGIN { printf "%.1f", n / s }')
         share=$(awk -v n="$1" -v c="$2" -v s="$secs" 'BEGIN { printf "%.1f", n * c / (s * 16e6) * 100 }')
         case $m in 0x03|0x05|0x07|0x09) busy=$(awk -v b="$busy" -v x="$share" 'BEGIN { print b + x }');; esac
+        [ "$m" = 0x0b ] && idle=$share
         printf "%-52s %s\n" "  $name" "$2 cycles mean (max $3), $rate /s, $share % CPU"
     done
     printf "%-52s %s\n" "  CPU in sample + window + record + page render" "$busy %"
-    printf "%-52s %s\n" "  the rest (loop, TWI/UART/timer interrupts, idle)" "$(awk -v b="$busy" 'BEGIN { printf "%.1f %%", 100 - b }')"
+    printf "%-52s %s\n" "  CPU idle (asleep)" "$idle %"
+    printf "%-52s %s\n" "  the rest (loop, waits on the bus, interrupts)" "$(awk -v b="$busy" -v i="$idle" 'BEGIN { printf "%.1f %%", 100 - b - i }')"
+    # frames start every BOARD_FRAME_MS from the last start, or back to back when one takes
+    # longer: the steady rate is the lower of the two (the stage's rate above counts the boot
+    # screen's seconds too)
+    period=$(sed -n 's/^#define BOARD_FRAME_MS \([0-9]*\)u.*/\1/p' firmware/board.h)
+    set -- $(stage 0x0f)
+    printf "%-52s %s\n" "  OLED compass frames per second, steady" \
+        "$(awk -v c="$2" -v p="$period" 'BEGIN { f = 16e6 / c; if (f > 1000 / p) f = 1000 / p; printf "%.2f", f }')"
     set -- $(stage 0x0d) 0
     printf "%-52s %s\n" "  FIFO resets (samples lost)" "$1"
     if [ -n "$fusion_elf" ]; then
