@@ -43,7 +43,7 @@ AVR_OBJ     := $(patsubst %.c,$(AVR_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
 ELF         := $(AVR_DIR)/marg.elf
 HEX         := $(AVR_DIR)/marg.hex
 
-.PHONY: all firmware flash sim test bench host sim-build deps-build deps-sim clean size
+.PHONY: all firmware flash sim test bench fuzz host sim-build deps-build deps-sim deps-fuzz clean size
 
 all: firmware
 
@@ -133,10 +133,31 @@ deps-build:
 deps-sim:
 	@tools/deps.sh sim
 
-test: deps-sim
+deps-fuzz:
+	@tools/deps.sh fuzz
+
+test: deps-sim deps-fuzz
 	@$(MAKE) --no-print-directory firmware host sim-build $(HOST_DIR)/marg-magfit \
-	    $(HOST_DIR)/marg-replay
+	    $(HOST_DIR)/marg-replay $(FUZZ_BIN)
 	@tools/run_tests.sh $(HOST_DIR) $(SIM_BIN) $(ELF)
+
+# ---------------------------------------------------------------- fuzzing
+# libFuzzer (Debian's clang) with the address and undefined-behaviour sanitizers over the
+# application's serial input and samples (test/fuzz/fuzz_serial.c). make fuzz: FUZZ_RUNS
+# executions (10 million); make test runs a short one (test/scripts/test_fuzz.sh).
+FUZZ_DIR   := $(BUILD)/fuzz
+FUZZ_BIN   := $(FUZZ_DIR)/fuzz_serial
+FUZZ_RUNS  ?= 10000000
+FUZZ_FLAGS := -std=c99 -g -O1 -Iinclude -DFW_VERSION=\"$(FW_VERSION)\" \
+              -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+
+$(FUZZ_BIN): test/fuzz/fuzz_serial.c $(CORE_SRC) $(wildcard include/*.h)
+	@mkdir -p $(dir $@)
+	clang $(FUZZ_FLAGS) $(CORE_SRC) test/fuzz/fuzz_serial.c -o $@ -lm
+
+fuzz: deps-fuzz
+	@$(MAKE) --no-print-directory $(FUZZ_BIN)
+	@tools/fuzz.sh $(FUZZ_BIN) $(FUZZ_RUNS) $(FUZZ_DIR)
 
 # the fusion filter is not in the firmware yet (no room): a small AVR program times it alone
 FUSION_BENCH := $(AVR_DIR)/fusion_bench.elf
