@@ -129,8 +129,9 @@ void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms);
 /**
  * @brief The fused attitude, aerospace ZYX, degrees; yaw is a true heading (declination added)
  * in [0, 360) when there is a magnetometer, else relative to the start.
+ * @param e_deg roll, pitch, yaw
  */
-void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float *yaw_deg);
+void app_fused_euler(const app_t *app, float e_deg[3]);
 
 /** @brief Emit the active stream's record when it is due. */
 void app_tick(app_t *app, uint32_t now_ms);

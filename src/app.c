@@ -25,6 +25,33 @@
 #define FW_VERSION "0.0.0"
 #endif
 
+/* The command words (app_run_line) in one flash list; four of them are also keys of info and
+ * @boot and one a calibration word: W_* point into the list (each word stored once). */
+#define CMDW_HELP "help\0"
+#define CMDW_INFO "info\0"
+#define CMDW_STREAM "stream\0"
+#define CMDW_RATE_DECL_GYRO "rate\0decl\0gyro\0"
+#define CMDW_CAL "cal\0"
+static const char COMMANDS[] PROGMEM =
+    CMDW_HELP CMDW_INFO CMDW_STREAM CMDW_RATE_DECL_GYRO CMDW_CAL;
+#define COMMAND_COUNT 7u
+#define W_INFO (COMMANDS + sizeof(CMDW_HELP) - 1u)
+#define W_STREAM (W_INFO + sizeof(CMDW_INFO) - 1u)
+#define W_CAL (W_STREAM + sizeof(CMDW_STREAM CMDW_RATE_DECL_GYRO) - 1u)
+
+/* cal's second words; its first four start procedures */
+#define CALW_GYRO_ACCEL "gyro\0accel\0"
+static const char CAL_WORDS[] PROGMEM = CALW_GYRO_ACCEL "mag\0all\0abort\0show\0clear\0";
+#define W_MAG (CAL_WORDS + sizeof(CALW_GYRO_ACCEL) - 1u)
+#define CAL_ALL 3u
+#define CAL_ABORT 4u
+#define CAL_SHOW 5u
+#define CAL_CLEAR 6u
+
+/* gyro reset: also the command's usage; its second word is also @boot's key reset */
+static const char USAGE_GYRO[] PROGMEM = "gyro reset";
+#define W_RESET (USAGE_GYRO + 5)
+
 static const char STREAM_USAGE[] PROGMEM = "stream angles|sensors|cal|raw|motioncal|off";
 static const char STREAM_NAMES[] PROGMEM = "off\0angles\0sensors\0cal\0raw\0motioncal\0";
 #define STREAM_COUNT 6u
@@ -138,14 +165,14 @@ static void identity(const app_t *app, const char *event_P)
     term_puts_P(event_P);
     term_puts_P(PSTR(" fw=" FW_VERSION));
     key_P(PSTR("imu"), mpu9250_imu_name_P(app->dev->imu));
-    key_P(PSTR("mag"), mag_name_P(app));
-    key_P(PSTR("cal"), cal_name_P(app->cal));
+    key_P(W_MAG, mag_name_P(app));
+    key_P(W_CAL, cal_name_P(app->cal));
 }
 
 void app_report_boot(const app_t *app, const char *reset_P)
 {
     identity(app, PSTR("@boot"));
-    key_P(PSTR("reset"), reset_P);
+    key_P(W_RESET, reset_P);
     term_eol();
 }
 
@@ -162,24 +189,13 @@ static NOINLINE uint8_t word_index(const char *list_P, const char *word)
     return i;
 }
 
-/* '\1' stands for the stream usage (the same words as the bad-argument message) */
-static const char HELP[] PROGMEM =
-    "# help info rate decl gyro reset\n"
-    "# \1\n"
-    "# cal gyro|accel|mag|all|abort|show|clear\n";
-
+/* three lines; the second is the stream usage (the same words as its bad-argument message) */
 static void cmd_help(void)
 {
-    for (const char *p = HELP; PGM_READ_U8(p) != 0u; p++) {
-        const char c = (char)PGM_READ_U8(p);
-        if (c == '\n') {
-            term_eol();
-        } else if (c == '\1') {
-            term_puts_P(STREAM_USAGE);
-        } else {
-            term_putc(c);
-        }
-    }
+    line_P(PSTR("# help info rate decl gyro reset"));
+    term_puts_P(PSTR("# "));
+    line_P(STREAM_USAGE);
+    line_P(PSTR("# cal gyro|accel|mag|all|abort|show|clear"));
 }
 
 static void cmd_info(const app_t *app)
@@ -187,14 +203,14 @@ static void cmd_info(const app_t *app)
     identity(app, PSTR("= info"));
     term_puts_P(PSTR(" decl="));
     term_fixed(app->calib.decl_deg, 2u);
-    key_P(PSTR("stream"), list_name_P(STREAM_NAMES, (uint8_t)app->stream));
+    key_P(W_STREAM, list_name_P(STREAM_NAMES, (uint8_t)app->stream));
     term_puts_P(PSTR(" rate="));
     term_u32(app->rate_hz);
     term_eol();
 }
 
 /* `! no-imu` / `! no-mag` (and true) when a sensor the command needs is not fitted. */
-static NOINLINE bool missing(const app_t *app, bool mag)
+static bool missing(const app_t *app, bool mag)
 {
     if (app->dev->imu == IMU_NONE) {
         error_line(PSTR("no-imu"), PSTR("no IMU"));
@@ -225,7 +241,7 @@ static bool cmd_stream(app_t *app, char **argv)
 
 static bool cmd_rate(app_t *app, char **argv)
 {
-    int32_t hz = 0;
+    int32_t hz;   /* (set when the parse succeeds) */
     if (!cmd_parse_i32(argv[1], APP_RATE_MIN_HZ, APP_RATE_MAX_HZ, &hz)) {
         return false;
     }
@@ -259,8 +275,9 @@ static NOINLINE calib_t *draft(app_t *app)
     return next;
 }
 
-/* Store a new calibration record and put it in force; false (and a message) if refused. */
-static NOINLINE bool save(app_t *app, const calib_t *next)
+/* Store a new calibration record and put it in force with the status @p st (cal=...); false
+ * (and a message) if refused. */
+static bool save(app_t *app, const calib_t *next, cal_status_t st)
 {
     /* the calibration work area is idle whenever something is saved: calibrating refuses the
      * other commands, and a finished procedure hands its area over before the next begins */
@@ -278,6 +295,7 @@ static NOINLINE bool save(app_t *app, const calib_t *next)
         app->gyr_started = false;
     }
     app->calib = *next;
+    app->cal = st;
     return true;
 }
 
@@ -285,11 +303,7 @@ static NOINLINE bool save(app_t *app, const calib_t *next)
 static NOINLINE bool save_mag(app_t *app, calib_t *next)
 {
     next->flags |= CALIB_HAS_MAG;
-    if (!save(app, next)) {
-        return false;
-    }
-    app->cal = CAL_LOADED;
-    return true;
+    return save(app, next, CAL_LOADED);
 }
 
 static void floats(const float *v, uint8_t n, uint8_t decimals)
@@ -359,7 +373,7 @@ static void cmd_cal_show(const app_t *app)
 
 /* cal mag set offset|row1|row2|row3 <a> <b> <c>: results of MagMaster, Magneto, MotionCal ...
  * entered by hand, body frame, uT; calibrated = M (raw - offset). Each line is stored at once. */
-static NOINLINE void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
+static void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
 {
     static const char WHICH[] PROGMEM = "offset\0row1\0row2\0row3\0";
     const uint8_t which = word_index(WHICH, argv[3]);
@@ -382,14 +396,7 @@ static NOINLINE void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
     }
 }
 
-/* its first four start procedures */
-static const char CAL_WORDS[] PROGMEM = "gyro\0accel\0mag\0all\0abort\0show\0clear\0";
-#define CAL_ALL 3u
-#define CAL_ABORT 4u
-#define CAL_SHOW 5u
-#define CAL_CLEAR 6u
-
-static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
+static void cmd_cal(app_t *app, uint8_t argc, char **argv)
 {
     const uint8_t w = (argc >= 2u) ? word_index(CAL_WORDS, argv[1]) : 0xFFu;
     /* a second word alone: the word; "mag set a b c d": 2; else none */
@@ -421,8 +428,7 @@ static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
         const float decl = next->decl_deg;  /* the declination is a setting, not a calibration */
         calib_identity(next);
         next->decl_deg = decl;
-        if (save(app, next)) {
-            app->cal = CAL_NONE;
+        if (save(app, next, CAL_NONE)) {
             line_P(PSTR("= cal cleared"));
         }
     } else {
@@ -432,14 +438,14 @@ static NOINLINE void cmd_cal(app_t *app, uint8_t argc, char **argv)
 
 static bool cmd_decl(app_t *app, char **argv)
 {
-    float deg = 0.0f;
+    float deg;   /* (set when the parse succeeds) */
     if (!cmd_parse_float(argv[1], -180.0f, 180.0f, &deg)) {
         return false;
     }
     calib_t *next = draft(app);
     if (next != 0) {
         next->decl_deg = deg;
-        if (save(app, next)) {
+        if (save(app, next, app->cal)) {   /* a setting: the status stays */
             show(&app->calib, SHOW_DECL_STEP);
         }
     }
@@ -449,11 +455,9 @@ static bool cmd_decl(app_t *app, char **argv)
 /* gyro reset: the gyro-only angles of the sensors stream start again from where the
  * accelerometer and the compass say the board is (the paper's drift experiment, figs. 10-11,
  * can be repeated without a reset of the board). Beyond PROTOCOL.md's required set. */
-static const char USAGE_GYRO[] PROGMEM = "gyro reset";
-
 static bool cmd_gyro(app_t *app, char **argv)
 {
-    if (!cmd_word_is(argv[1], USAGE_GYRO + 5)) {
+    if (!cmd_word_is(argv[1], W_RESET)) {
         return false;
     }
     if (!missing(app, false)) {
@@ -463,15 +467,12 @@ static bool cmd_gyro(app_t *app, char **argv)
     return true;
 }
 
-static const char COMMANDS[] PROGMEM = "help\0info\0stream\0rate\0decl\0gyro\0cal\0";
-#define COMMAND_COUNT 7u
 /* per command: the words it takes (0: its handler checks them) and its usage */
 static const uint8_t COMMAND_ARGC[COMMAND_COUNT] PROGMEM = { 0u, 1u, 2u, 2u, 2u, 2u, 0u };
-static const char USAGE_INFO[] PROGMEM = "info";
 static const char USAGE_RATE[] PROGMEM = "rate 1..100";
 static const char USAGE_DECL[] PROGMEM = "decl -180..180";
 static const char *const COMMAND_USAGE[COMMAND_COUNT] PROGMEM = {
-    0, USAGE_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, USAGE_GYRO, 0
+    0, W_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, USAGE_GYRO, 0
 };
 
 NOINLINE void app_run_line(app_t *app, char *line)
@@ -548,7 +549,7 @@ static NOINLINE float seconds(uint8_t n)
 /* The gyro alone (paper eqs. 11-12, angle += rate dt), integrated as a rotation: the window's
  * mean rate turns a quaternion of its own, so the three angles stay consistent through any
  * motion and through pitch +-90 (per-axis sums of eq. 12 hold only for small angles). */
-static NOINLINE void gyro_integrate(app_t *app, float dt)
+static void gyro_integrate(app_t *app, float dt)
 {
     float h[3];
     const float *w = app->gyro_dps;
@@ -645,15 +646,15 @@ static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
     }
     calib_t *next = calp_result(&app->calp);
     const calp_event_t ev = calp_feed(&app->calp, v, &v[3], now_ms, &app->calib, next);
-    if (ev == CALP_DONE && save(app, next)) {
-        app->cal = CAL_LOADED;
+    if (ev == CALP_DONE) {
+        (void)save(app, next, CAL_LOADED);
     }
 }
 
 /* The end of a correction window, at the sample that completes it: the means (uncalibrated),
  * and the window is handed over to window_done(). While the previous one still waits, the
  * window simply grows (up to APP_WINDOW_MAX samples): no sample is dropped and nothing waits. */
-static NOINLINE void window_take(app_t *app)
+static void window_take(app_t *app)
 {
     const mpu9250_t *dev = app->dev;
     const uint8_t n = app->win_n;
@@ -666,6 +667,9 @@ static NOINLINE void window_take(app_t *app)
     app->win_mag = false;
 }
 
+typedef char accel_gyro_layout_check[(offsetof(app_t, gyro_dps) ==
+                                      offsetof(app_t, accel_mps2) + 3u * sizeof(float)) ? 1 : -1];
+
 /* The rest of the window's work, later in the main loop (app_tick), where the stack is
  * shallow: calibration, the gyro-only angles, the correction (fusion_correct() needs about
  * 250 bytes of stack; a sample may arrive while the display is sending, deep in its calls). */
@@ -675,8 +679,7 @@ static NOINLINE void window_done(app_t *app)
     app->win_ready = 0u;
     calib_apply_accel(&app->calib, app->accel_mps2);
     calib_apply_gyro(&app->calib, app->gyro_dps);
-    rec_add(app, 0u, app->accel_mps2, 3u);
-    rec_add(app, 3u, app->gyro_dps, 3u);
+    rec_add(app, 0u, app->accel_mps2, 6u);   /* and gyro_dps: app.h keeps them in a row */
     app->rec_n++;
     app->have_sample = true;
     if (app->mag_fitted && !app->have_mag) {
@@ -862,19 +865,22 @@ static const char ANGLE_LABELS[] PROGMEM =
     "acc_roll\0acc_pitch\0gyr_roll\0gyr_pitch\0gyr_yaw\0mag_heading\0"
     "roll\0pitch\0yaw\0heading\0";
 
-void app_fused_euler(const app_t *app, float *roll_deg, float *pitch_deg, float *yaw_deg)
+void app_fused_euler(const app_t *app, float e_deg[3])
 {
     PROFILE_MARK(PROFILE_EULER);
-    fusion_euler(&app->fus, roll_deg, pitch_deg, yaw_deg);
+    /* fusion_euler()'s own conversion, straight into e_deg (no copies through three
+     * pointers) */
+    quat_euler(app->fus.q, e_deg);
     if (app->mag_fitted) {
-        *yaw_deg = true_heading(app, *yaw_deg);
+        e_deg[2] = true_heading(app, e_deg[2]);
     }
     PROFILE_MARK(PROFILE_EULER | PROFILE_END);
 }
 
-static int16_t tenths(float deg)
+/* *deg in tenths of a degree, rounded */
+static NOINLINE int16_t tenths(const float *deg)
 {
-    return (int16_t)round_scaled(deg, 10.0f);
+    return (int16_t)round_scaled(*deg, 10.0f);
 }
 
 NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
@@ -888,21 +894,24 @@ NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
     if (app->dev->imu == IMU_NONE) {
         fl |= COMPASS_FAULT;
     }
-    float e[3] = { 0.0f, 0.0f, 0.0f };
-    int16_t hdg = -1;
-    if ((app->fus.flags & FUSION_FLAG_INIT) != 0u) {
-        app_fused_euler(app, &e[0], &e[1], &e[2]);
-        hdg = tenths(e[2]);
-        hdg = (hdg >= 3600) ? (int16_t)(hdg - 3600) : hdg;
-    }
     if (!mag) {
         fl |= COMPASS_NO_MAG;
-        hdg = -1;
     }
-    view->heading_d10 = hdg;
-    view->roll_d10 = tenths(e[0]);
-    view->pitch_d10 = tenths(e[1]);
     view->flags = fl;
+    /* before the first window: level, heading unknown */
+    view->heading_d10 = -1;
+    view->roll_d10 = 0;
+    view->pitch_d10 = 0;
+    if ((app->fus.flags & FUSION_FLAG_INIT) != 0u) {
+        float e[3];
+        app_fused_euler(app, e);
+        if (mag) {
+            const int16_t hdg = tenths(&e[2]);
+            view->heading_d10 = (hdg >= 3600) ? (int16_t)(hdg - 3600) : hdg;
+        }
+        view->roll_d10 = tenths(&e[0]);
+        view->pitch_d10 = tenths(&e[1]);
+    }
 }
 
 /* angles: the fused attitude and the compass heading; sensors: each sensor alone, as in the
@@ -917,7 +926,7 @@ static NOINLINE void record_angles(const app_t *app, bool sensors)
     if (sensors) {
         quat_euler(app->gyr_q, &v[2]);   /* each Euler conversion costs about 20,000 cycles */
     } else {
-        app_fused_euler(app, &v[2], &v[3], &v[4]);
+        app_fused_euler(app, &v[2]);
     }
     const uint8_t first = sensors ? 0u : 2u;
     const uint8_t label = sensors ? 0u : 4u;   /* ANGLE_LABELS: angles from entry 6 */
@@ -958,14 +967,16 @@ void app_tick(app_t *app, uint32_t now_ms)
         rec_clear(app);
         return;
     }
-    if ((int32_t)(now_ms - app->next_record_ms) < 0) {
+    uint32_t next = app->next_record_ms;
+    if ((int32_t)(now_ms - next) < 0) {
         return;
     }
     const uint32_t period = 1000u / app->rate_hz;
-    app->next_record_ms += period;
-    if ((int32_t)(now_ms - app->next_record_ms) >= 0) {
-        app->next_record_ms = now_ms + period;  /* fell behind: restart the schedule */
+    next += period;
+    if ((int32_t)(now_ms - next) >= 0) {
+        next = now_ms + period;  /* fell behind: restart the schedule */
     }
+    app->next_record_ms = next;
     /* the sums since the last record become its means (or the last sample, if none came) */
     for (uint8_t i = 0u; i < 9u; i++) {
         const uint16_t n = (i < 6u) ? app->rec_n : app->rec_mag_n;
