@@ -686,8 +686,12 @@ static NOINLINE void window_done(app_t *app)
         return;  /* both start where the compass says: wait for its first sample */
     }
     app->corr_samples = (uint8_t)(app->corr_samples + app->win_took);
-    if (!app->gyr_started) {
-        /* start where the accelerometer and the compass say the board is */
+    /* The gyro-only angles (about 10,000 cycles a window, 5 % of the CPU) only for the
+     * sensors stream, their one reader: selecting it starts them where the accelerometer and
+     * the compass say the board is, as `gyro reset` does. */
+    if (app->stream != STREAM_SENSORS) {
+        app->gyr_started = false;
+    } else if (!app->gyr_started) {
         quat_from_sample(app->gyr_q, app->accel_mps2, app->mag_fitted ? app->mag_ut : 0,
                          app->calib.decl_deg);
         app->gyr_started = true;

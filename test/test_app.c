@@ -462,6 +462,15 @@ static void test_app_gyro_reset_restarts_the_gyro_angles(void)
         type(bad[i]);
         CHECK_STR(out, "! bad-argument gyro reset\r\n");
     }
+    /* the gyro angles run only for the sensors stream: selecting it starts them again */
+    type("stream angles\n");
+    roll_windows(50u, &t);
+    type("stream sensors\n");
+    clear();
+    roll_windows(11u, &t);
+    const double selected = last_gyr_roll();
+    printf("# 0.1 s after the sensors stream is selected again: gyro roll %.2f deg\n", selected);
+    CHECK(fabs(selected - 1.0) < 0.2);
     setup(IMU_NONE, false);
     type("gyro reset\n");
     CHECK(strncmp(out, "! no-imu", 8) == 0);
