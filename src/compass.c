@@ -115,26 +115,31 @@ static void status_marks(gfx_page_t *pg, uint8_t flags)
 }
 
 /* The card: N/E/S/W upright at their turned positions, and a needle from the centre to north.
- * north_d10 is the screen angle of north, -heading taken into 0..3599. A point at angle a is
- * (r sin a, -r cos a) from the centre; the next letter, a quarter turn on, is that offset
- * turned: (r cos a, r sin a), as polar() is exactly odd (polar(a + 180 deg) = -polar(a)). */
+ * north_d10 is the screen angle of north, -heading taken into 1..3600. A point at angle a is
+ * (r sin a, -r cos a) from the centre. One loop for all five: the letters a quarter turn apart,
+ * then, a full turn on (polar() wraps it), the needle's tip at the needle's length. */
 static void card(gfx_page_t *pg, uint16_t north_d10)
 {
     static const char LETTERS[] PROGMEM = "N\0E\0S\0W";
-    int16_t dx = polar(north_d10, COMPASS_LETTER_R);
-    int16_t dy = (int16_t)-polar((uint16_t)(north_d10 + QUARTER_D10), COMPASS_LETTER_R);
-    for (uint8_t k = 0u; k < 4u; k++) {
+    uint16_t a = north_d10;
+    uint8_t r = COMPASS_LETTER_R;
+    for (uint8_t k = 0u;; k++) {
+        const int16_t dx = polar(a, r);
+        const int16_t dy = (int16_t)-polar((uint16_t)(a + QUARTER_D10), r);
+        if (k == 4u) {
+            gfx_line(pg, COMPASS_CX, COMPASS_CY, (int16_t)(COMPASS_CX + dx),
+                     (int16_t)(COMPASS_CY + dy), true);
+            break;
+        }
         /* glyph cell centred on the point: 5 x 7 cell, so 2 columns left and 3 rows up (the
          * cell stays inside the rose: positions fit a byte) */
         compass_text_P(pg, (uint8_t)(COMPASS_CX - 2 + dx), (uint8_t)(COMPASS_CY - 3 + dy),
                        &LETTERS[2u * k]);
-        const int16_t t = dx;
-        dx = (int16_t)-dy;
-        dy = t;
+        a = (uint16_t)(a + QUARTER_D10);
+        if (k == 3u) {
+            r = COMPASS_NEEDLE_R;
+        }
     }
-    gfx_line(pg, COMPASS_CX, COMPASS_CY, (int16_t)(COMPASS_CX + polar(north_d10, COMPASS_NEEDLE_R)),
-             (int16_t)(COMPASS_CY - polar((uint16_t)(north_d10 + QUARTER_D10), COMPASS_NEEDLE_R)),
-             true);
     gfx_fill_circle(pg, COMPASS_CX, COMPASS_CY, 2, true);
 }
 

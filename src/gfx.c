@@ -162,7 +162,7 @@ void gfx_rect(gfx_page_t *pg, int16_t x, int16_t y, int16_t w, int16_t h, bool o
     }
 }
 
-void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bool on)
+GFX_SHARED void gfx_line(gfx_page_t *pg, int16_t x0, int16_t y0, int16_t x1, int16_t y1, bool on)
 {
     if (!coords_ok(x0, y0, x1, y1)) {
         return;

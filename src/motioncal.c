@@ -54,21 +54,21 @@ motioncal_event_t motioncal_feed(motioncal_rx_t *rx, uint8_t byte, uint32_t now_
         return MOTIONCAL_TAKEN;
     }
     rx->n = (uint8_t)(i + 1u);
-    if (i < 66u) {
-        rx->crc = motioncal_crc_step(rx->crc, byte);
-        if (i >= 26u) {
-            /* little-endian float bytes straight into place (AVR and x86 are little-endian);
-             * the accelerometer and gyro offsets (bytes 2..25) are not used */
-            ((uint8_t *)rx->v)[i - 26u] = byte;
-        }
-        return MOTIONCAL_TAKEN;
+    /* The CRC's own two bytes (low byte first) go through the CRC too: a reflected CRC without
+     * a final XOR then ends at 0 exactly when they equal the CRC of the 66 bytes before them
+     * (the first cancels the low byte, the shifts bring the high byte down, the second cancels
+     * it; two bytes map one-to-one onto the 16 bits, so no other pair ends at 0). */
+    rx->crc = motioncal_crc_step(rx->crc, byte);
+    if ((uint8_t)(i - 26u) < (uint8_t)sizeof rx->v) {
+        /* little-endian float bytes straight into place (AVR and x86 are little-endian);
+         * the accelerometer and gyro offsets (bytes 2..25) are not used */
+        ((uint8_t *)rx->v)[i - 26u] = byte;
     }
-    if (i == 66u) {
-        rx->crc ^= byte;          /* low byte of the CRC */
+    if (i < MOTIONCAL_PACKET_LEN - 1u) {
         return MOTIONCAL_TAKEN;
     }
     rx->n = 0u;
-    return ((rx->crc ^ (uint16_t)((uint16_t)byte << 8)) == 0u) ? MOTIONCAL_GOOD : MOTIONCAL_BAD;
+    return (rx->crc == 0u) ? MOTIONCAL_GOOD : MOTIONCAL_BAD;
 }
 
 motioncal_event_t motioncal_poll(motioncal_rx_t *rx, uint32_t now_ms)

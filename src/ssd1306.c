@@ -5,6 +5,8 @@
 #include "ssd1306.h"
 #include "pgm.h"
 
+#include <string.h>
+
 /* Control byte 0x00 (all commands), then one command and its arguments per line. Start line
  * (0x40) is left at its reset value 0 and never sent. */
 static const uint8_t INIT_SEQ[] PROGMEM = {
@@ -30,9 +32,7 @@ static const uint8_t INIT_SEQ[] PROGMEM = {
 status_t ssd1306_init(const i2c_bus_t *bus)
 {
     uint8_t seq[sizeof INIT_SEQ];
-    for (uint8_t i = 0u; i < (uint8_t)sizeof INIT_SEQ; i++) {
-        seq[i] = PGM_READ_U8(&INIT_SEQ[i]);
-    }
+    memcpy_P(seq, INIT_SEQ, sizeof seq);
     return bus->transfer(bus->ctx, SSD1306_ADDR, seq, (uint8_t)sizeof seq, 0, 0u);
 }
 

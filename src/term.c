@@ -41,14 +41,18 @@ void term_puts_P(const char *s)
     }
 }
 
-/* n's digits, the point before the last `decimals` of them (none for 0) and at least one digit
- * before it. They come from the last, one divide per digit, into a buffer printed backwards
- * (n < 2^32: at most 10 digits and the point). */
-static void put_digits(uint32_t n, uint8_t decimals)
+/* A '-' when neg (and n is not 0), n's digits, the point before the last `decimals` of them
+ * (none for 0) and at least one digit before it. They come from the last, one divide per
+ * digit, into a buffer printed backwards (n < 2^32: at most 10 digits, the point and the sign;
+ * the sign in the buffer, not printed first, keeps n out of the registers a call saves). */
+static void put_digits(uint32_t n, uint8_t decimals, bool neg)
 {
-    char buf[12];
+    char buf[13];
     char *p = buf;
     uint8_t digits = 0u;
+    if (n == 0u) {
+        neg = false;    /* a value that rounds to 0 prints as 0, without a sign */
+    }
     do {
         *p++ = (char)('0' + (uint8_t)(n % 10u));
         n /= 10u;
@@ -56,6 +60,9 @@ static void put_digits(uint32_t n, uint8_t decimals)
             *p++ = '.';
         }
     } while (n != 0u || digits <= decimals);
+    if (neg) {
+        *p++ = '-';
+    }
     do {
         term_putc(*--p);
     } while (p != buf);
@@ -63,16 +70,13 @@ static void put_digits(uint32_t n, uint8_t decimals)
 
 void term_u32(uint32_t v)
 {
-    put_digits(v, 0u);
+    put_digits(v, 0u, false);
 }
 
 void term_i32(int32_t v)
 {
-    if (v < 0) {
-        term_putc('-');
-        v = (int32_t)((uint32_t)0u - (uint32_t)v);
-    }
-    put_digits((uint32_t)v, 0u);
+    const bool neg = v < 0;
+    put_digits(neg ? (uint32_t)0u - (uint32_t)v : (uint32_t)v, 0u, neg);
 }
 
 /* 10^decimals, exact in float. */
@@ -97,20 +101,18 @@ void term_fixed(float v, uint8_t decimals)
     if (decimals > 4u) {
         decimals = 4u;
     }
-    /* keep mag * scale inside uint32 (big values print with fewer decimals than asked) */
-    float scaled;
-    for (;;) {
-        scaled = mag * PGM_READ_FLOAT(&POW10[decimals]);
-        if (decimals == 0u || !(scaled > 4.0e9f)) {
-            break;
-        }
-        decimals--;
+    /* keep mag * 10^decimals inside uint32 (big values print with fewer decimals than asked):
+     * the product passes 4e9 exactly when mag passes 4e5 with 4 decimals, 4e6 with 3 (both
+     * limits exact: 4e5 * 1e4 = 4e6 * 1e3 = 4e9), never below 3 (mag is at most 1e7); compared
+     * as bits, the order of |v| */
+    if (decimals == 4u && bits > 0x48C35000u) {   /* 4.0e5f */
+        decimals = 3u;
     }
-    const uint32_t n = (uint32_t)(scaled + 0.5f);
-    if (neg && n != 0u) {
-        term_putc('-');
+    if (decimals == 3u && bits > 0x4A742400u) {   /* 4.0e6f */
+        decimals = 2u;
     }
-    put_digits(n, decimals);
+    const float scaled = mag * PGM_READ_FLOAT(&POW10[decimals]);
+    put_digits((uint32_t)(scaled + 0.5f), decimals, neg);
 }
 
 void term_eol(void)
