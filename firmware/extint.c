@@ -13,6 +13,7 @@
  * critical section either) */
 static volatile uint8_t s_count;
 
+/* Called once, after reset: s_count starts as .bss, 0. */
 void extint_init(void)
 {
     /* Input without pull-up: the MPU's INT pin is push-pull (HARDWARE.md 6.4). */
@@ -24,8 +25,6 @@ void extint_init(void)
     EIMSK &= (uint8_t)~_BV(INT0);
     EICRA = (uint8_t)((EICRA & (uint8_t)~(_BV(ISC01) | _BV(ISC00))) | _BV(ISC01) | _BV(ISC00));
     EIFR = _BV(INTF0);
-    /* no ISR can interrupt this: INT0 is masked (EIMSK above) */
-    s_count = 0u;
     EIMSK |= _BV(INT0);
 }
 
@@ -36,8 +35,8 @@ uint8_t extint_count(void)
 
 ISR(INT0_vect)
 {
-    const uint8_t n = s_count;
-    if (n != UINT8_MAX) {
-        s_count = (uint8_t)(n + 1u);
+    const uint8_t n = (uint8_t)(s_count + 1u);
+    if (n != 0u) {   /* saturates at UINT8_MAX */
+        s_count = n;
     }
 }

@@ -68,19 +68,7 @@ static const char *reset_name_P(reset_cause_t cause)
     return &RESET_NAMES[9u * i];
 }
 
-static void eeprom_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
-{
-    (void)ctx;
-    nvm_read(addr, dst, len);
-}
-
-static void eeprom_write(void *ctx, uint16_t addr, const void *src, uint16_t len)
-{
-    (void)ctx;
-    (void)nvm_update(addr, src, len);
-}
-
-static const nvm_if_t eeprom = { eeprom_read, eeprom_write, 0 };
+static const nvm_if_t eeprom = { nvm_read, nvm_update, 0 };
 
 static void uart_sink(char c)
 {
@@ -108,7 +96,7 @@ enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
  * code of 32-bit ones. */
 typedef struct {
     uint8_t phase;          /* RD_*: the transfer on the bus */
-    uint16_t left;          /* FIFO bytes counted and not read yet */
+    uint8_t left;           /* FIFO samples counted and not read yet (at most 41) */
     uint16_t started_ms;
     uint16_t count_ms;
     uint16_t mag_ms;
@@ -163,7 +151,10 @@ static void reader_done(reader_t *r, uint32_t now)
         PROFILE_MARK(PROFILE_READ);   /* counts the FIFO counts */
         PROFILE_MARK(PROFILE_READ | PROFILE_END);
         const uint16_t n = (uint16_t)(((uint16_t)(r->buf[0] & 0x1Fu) << 8) | r->buf[1]);
-        if (n % MPU9250_FIFO_SAMPLE != 0u || n > MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) {
+        /* n / 12 and n % 12 come from one division; with n % 12 = 0, n > 500 is n / 12 > 41 */
+        const uint16_t samples = n / MPU9250_FIFO_SAMPLE;
+        if (n % MPU9250_FIFO_SAMPLE != 0u ||
+            samples > (MPU9250_FIFO_SIZE - MPU9250_FIFO_SAMPLE) / MPU9250_FIFO_SAMPLE) {
             /* full (samples were dropped) or out of step: empty it and start clean */
             r->reg[1] = mpu9250_fifo_reset_ctrl(&imu);
             PROFILE_MARK(PROFILE_FIFO_RESET);
@@ -172,7 +163,7 @@ static void reader_done(reader_t *r, uint32_t now)
             (void)reader_begin(RD_RESET, MPU9250_REG_USER_CTRL, 0u);
             return;
         }
-        r->left = n;
+        r->left = (uint8_t)samples;
     } else if (phase == RD_DATA) {
         PROFILE_MARK(PROFILE_FIFO_READ);
         for (const uint8_t *p = r->buf; p < r->buf + sizeof r->buf;
@@ -218,13 +209,13 @@ static void reader_step(reader_t *r, uint32_t now_ms)
         return;
     }
     r->started_ms = now;   /* for the transfer started below, if one is */
-    if (r->left >= MPU9250_FIFO_SAMPLE && !app_sample_room(&app, READ_SAMPLES)) {
+    if (r->left != 0u && !app_sample_room(&app, READ_SAMPLES)) {
         /* windows wait for app_tick(): the next samples wait in the FIFO */
-    } else if (r->left >= MPU9250_FIFO_SAMPLE) {
-        if (r->left >= sizeof r->buf &&
+    } else if (r->left != 0u) {
+        if (r->left >= READ_SAMPLES &&
             reader_begin(RD_DATA, MPU9250_REG_FIFO_DATA, sizeof r->buf)) {
-            r->left = (uint16_t)(r->left - sizeof r->buf);
-        } else if (r->left < sizeof r->buf) {
+            r->left = (uint8_t)(r->left - READ_SAMPLES);
+        } else if (r->left < READ_SAMPLES) {
             /* one sample left: read it with the next count (a transfer of a fixed size keeps
              * the buffer walk simple) */
             r->left = 0u;
@@ -316,20 +307,23 @@ static NOINLINE void setup(void)
 
     say_P(PSTR("# marg-firmware " FW_VERSION));
 
-    status_t st = mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT);
+    /* the IMU driver's set-up is inlined here: its fields through a pointer are 2-byte std */
+    mpu9250_t *dev = &imu;
+    OPAQUE(dev);
+    status_t st = mpu9250_init(dev, &bus, &MPU9250_CONFIG_DEFAULT);
     if (st != STATUS_OK) {
-        imu.imu = IMU_NONE;
+        /* (dev->imu is IMU_NONE after any failure: mpu9250_init() sets the part last) */
         if ((st == STATUS_TIMEOUT || st == STATUS_BUS) && twi_recover() != STATUS_OK) {
             say_P(PSTR("# I2C stuck: SDA low"));
         }
     }
     display_init(&display, &bus);
 
-    app_init(&app, &imu, &eeprom);
+    app_init(&app, dev, &eeprom);
     app_report_boot(&app, reset_name_P(wdt_reset_cause()));
-    if (imu.imu == IMU_NONE) {
+    if (dev->imu == IMU_NONE) {
         say_P(PSTR("# no IMU at 0x68: check SDA A4, SCL A5, power"));
-    } else if (!imu.has_mag) {
+    } else if (!dev->has_mag) {
         say_P(PSTR("# no magnetometer: no heading"));
     }
 }
@@ -360,7 +354,11 @@ static NOINLINE void setup_screen(void)
 }
 
 static uint16_t shown;     /* what the OLED shows: 0 = the compass */
-static uint32_t frame_ms;  /* when the next compass frame is due */
+/* When the next compass frame is due, low 16 bits of timebase_ms(): the loop comes by every few
+ * ms, and while a calibration screen is up a time that has passed is moved up to the present
+ * (still due, as before), so the distance to it stays far below the 32.7 s that a 16-bit
+ * signed difference can tell. */
+static uint16_t frame_ms;
 
 /* One pass of the loop: the work, then the display when it is due. */
 /*
@@ -378,9 +376,11 @@ static void idle(void)
 {
     const reader_t *r = &reader;
     cli();
-    const bool work = uart_rx_pending() ||
-        ((r->phase != RD_IDLE) ? !twi_is_busy() : (r->left >= MPU9250_FIFO_SAMPLE));
-    if (!work) {
+    if (uart_rx_pending()) {
+        /* a received byte */
+    } else if ((r->phase != RD_IDLE) ? !twi_is_busy() : (r->left != 0u)) {
+        /* a transfer that has ended, or samples counted and not read yet */
+    } else {
         PROFILE_MARK(PROFILE_SLEEP);
         sleep_enable();   /* SMCR's mode bits are 0 after reset: idle */
         sei();
@@ -403,13 +403,17 @@ static NOINLINE void loop_once(void)
          * not run while a procedure may start) */
         const uint16_t state = !calp_is_running(cp) ? 0u :
             (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4) | 0x100u);
-        const uint32_t now = timebase_ms();
+        const uint16_t now = (uint16_t)timebase_ms();
+        const bool due = (int16_t)(uint16_t)(now - frame_ms) >= 0;
         if (state != 0u) {
+            if (due) {
+                frame_ms = now;   /* still due when the calibration screen is gone */
+            }
             if (state != shown) {
                 display_show_cal(&display, cp);
             }
-        } else if ((int32_t)(now - frame_ms) >= 0) {
-            frame_ms = now + BOARD_FRAME_MS;
+        } else if (due) {
+            frame_ms = (uint16_t)(now + BOARD_FRAME_MS);
             compass_view_t view;
             app_compass_view(&app, &view);
             PROFILE_MARK(PROFILE_FRAME);
@@ -425,7 +429,7 @@ int main(void)
 {
     setup();
     setup_screen();
-    frame_ms = timebase_ms() + BOARD_BOOT_SCREEN_MS;
+    frame_ms = (uint16_t)((uint16_t)timebase_ms() + BOARD_BOOT_SCREEN_MS);
     for (;;) {
         loop_once();
     }

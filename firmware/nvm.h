@@ -9,9 +9,12 @@
 
 #define NVM_SIZE 1024u
 
-void nvm_read(uint16_t addr, void *dst, uint16_t len);
+/* Both with the signatures of nvm_if_t (cal_store.h), @p ctx unused. */
 
-/** @brief Write only the bytes that differ (EEPROM wear); returns the number of bytes written. */
-uint16_t nvm_update(uint16_t addr, const void *src, uint16_t len);
+/** @brief Read @p len bytes from @p addr; 0xFF past the end of the EEPROM. */
+void nvm_read(void *ctx, uint16_t addr, void *dst, uint16_t len);
+
+/** @brief Write only the bytes that differ (EEPROM wear); bytes past the end are skipped. */
+void nvm_update(void *ctx, uint16_t addr, const void *src, uint16_t len);
 
 #endif /* NVM_H */

@@ -3,8 +3,6 @@
  * @brief 1 ms tick from Timer0 in CTC mode: 16 MHz / 64 / (249 + 1) = 1000 Hz exactly
  * (DS "8-bit Timer/Counter0", CTC mode; HARDWARE.md 6.3).
  */
-#include <stdbool.h>
-
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <util/atomic.h>
@@ -16,10 +14,10 @@
 #define TIMEBASE_OCR0A    249u
 #define TIMEBASE_US_PER_TICK 4u  /* 64 / 16 MHz */
 #define TIMEBASE_US_PER_MS   1000u
-#define TIMEBASE_TICKS_PER_MS (TIMEBASE_OCR0A + 1u)   /* 250 ticks of 4 us */
 
 static volatile uint32_t s_ms;
 
+/* Called once, after reset: s_ms starts as .bss, 0. */
 void timebase_init(void)
 {
     TCCR0B = 0u;  /* stop while configuring */
@@ -28,7 +26,6 @@ void timebase_init(void)
     TCCR0A = _BV(WGM01);  /* CTC, TOP = OCR0A */
     OCR0A = TIMEBASE_OCR0A;
     TIFR0 = _BV(OCF0A);   /* a flag is cleared by writing 1 (DS TIFR0) */
-    s_ms = 0u;  /* no ISR can interrupt this: its interrupt is off (TIMSK0 = 0 above) */
     TIMSK0 = _BV(OCIE0A);
     TCCR0B = (uint8_t)(_BV(CS01) | _BV(CS00));  /* clk / 64 */
 }
@@ -71,42 +68,14 @@ uint32_t timebase_us(void)
     return ms * TIMEBASE_US_PER_MS + (uint16_t)ticks * TIMEBASE_US_PER_TICK;
 }
 
-/** timebase_us() / TIMEBASE_US_PER_TICK, low 16 bits: the delay's spans are short, and 16-bit
- *  differences of it are exact for them (it wraps every 262 ms). */
-static uint16_t timebase_ticks(void)
-{
-    uint32_t ms;
-    const uint8_t ticks = timebase_read(&ms);
-    return (uint16_t)((uint16_t)ms * TIMEBASE_TICKS_PER_MS + ticks);
-}
-
-/** True when the tick advances: Timer0 clocked, its interrupt enabled, interrupts on. */
-static bool timebase_is_running(void)
-{
-    if ((TCCR0B & (uint8_t)(_BV(CS02) | _BV(CS01) | _BV(CS00))) == 0u) {
-        return false;
-    }
-    if ((TIMSK0 & _BV(OCIE0A)) == 0u) {
-        return false;
-    }
-    return (SREG & _BV(SREG_I)) != 0u;
-}
-
+/* A cycle-counted wait: it ends whatever Timer0 and the interrupt flag do, and interrupts can
+ * only make each millisecond longer, never shorter (set-up's waits are minimum times: the
+ * MPU9250's reset and start-up, the AK8963's mode changes). During set-up the tick and the
+ * boot messages' UART interrupts lengthen it by a few per cent at most. */
 void timebase_delay_ms(uint16_t ms)
 {
-    if (!timebase_is_running()) {
-        /* The tick is frozen: count cycles instead, so the wait still ends. */
-        while (ms != 0u) {
-            _delay_ms(1);
-            --ms;
-        }
-        return;
-    }
-    /* a millisecond at a time (250 ticks, the span in 16 bits) */
     while (ms != 0u) {
-        const uint16_t start = timebase_ticks();
-        while ((uint16_t)(timebase_ticks() - start) < TIMEBASE_TICKS_PER_MS) {
-        }
+        _delay_ms(1);
         --ms;
     }
 }

@@ -15,7 +15,7 @@ uint32_t timebase_ms(void);
 /** @brief Microseconds since timebase_init(), 4 us resolution (ms count + TCNT0). */
 uint32_t timebase_us(void);
 
-/** @brief Busy-wait at least @p ms milliseconds (interrupts must be on). */
+/** @brief Busy-wait at least @p ms milliseconds (cycle-counted: interrupts may be on or off). */
 void timebase_delay_ms(uint16_t ms);
 
 #endif /* TIMEBASE_H */

@@ -111,9 +111,9 @@ static inline __attribute__((always_inline)) void twi_finish(twi_state_t *t, sta
     t->result = result;
     t->phase = TWI_PH_IDLE;
     if (result != STATUS_OK) {
-        const uint16_t n = t->errors;
-        if (n != UINT16_MAX) {
-            t->errors = (uint16_t)(n + 1u);
+        const uint16_t n = (uint16_t)(t->errors + 1u);
+        if (n != 0u) {   /* saturates at UINT16_MAX */
+            t->errors = n;
         }
     }
 }
@@ -205,23 +205,25 @@ status_t twi_wait(void)
      * interrupts off. Interrupts can only make each step longer, never shorten the bound. */
     /* (bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) / TWI_WAIT_STEP_US, both terms even;
      * the bytes of each direction that has any, and its address byte (SLA+W, SLA+R) */
-    uint16_t steps = TWI_WAIT_MARGIN_US / TWI_WAIT_STEP_US;
+    uint16_t bytes = 0u;
     for (const volatile uint8_t *len = &s_twi.wlen; len <= &s_twi.rlen; len++) {
         const uint8_t n = *len;
         if (n != 0u) {
-            steps = (uint16_t)(steps + ((uint16_t)n + 1u) * (TWI_WAIT_US_PER_BYTE /
-                                                            TWI_WAIT_STEP_US));
+            bytes = (uint16_t)(bytes + n + 1u);
         }
     }
+    uint16_t steps = (uint16_t)(TWI_WAIT_MARGIN_US / TWI_WAIT_STEP_US +
+                                bytes * (TWI_WAIT_US_PER_BYTE / TWI_WAIT_STEP_US));
 
     while (s_twi.phase != TWI_PH_IDLE) {
         if (steps == 0u) {
-            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-                /* Re-check: the ISR may have finished just now. */
-                if (s_twi.phase != TWI_PH_IDLE) {
-                    (void)twi_abort(STATUS_TIMEOUT);
-                }
+            /* Re-check with interrupts off: the ISR may have finished just now. */
+            const uint8_t sreg = SREG;
+            cli();
+            if (s_twi.phase != TWI_PH_IDLE) {
+                (void)twi_abort(STATUS_TIMEOUT);
             }
+            SREG = sreg;
             break;
         }
         --steps;
@@ -241,6 +243,13 @@ status_t twi_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wle
     return twi_wait();
 }
 
+/* Half a bus-clear clock, out of line: five copies of the delay loop cost more than the calls,
+ * which only make each half period a few cycles longer (the clock slower: still <= 100 kHz). */
+static NOINLINE void twi_recover_half(void)
+{
+    _delay_us(TWI_RECOVER_HALF_US);
+}
+
 status_t twi_recover(void)
 {
     /* TWEN = 0 hands PC4/PC5 back to the port (DS "Overview of the TWI Module"). Open drain by
@@ -249,23 +258,23 @@ status_t twi_recover(void)
     TWCR = 0u;
     s_twi.phase = TWI_PH_IDLE;
     twi_pins_release();
-    _delay_us(TWI_RECOVER_HALF_US);
+    twi_recover_half();
 
     /* A slave stopped in mid-byte holds SDA low; clock it out (UM10204 3.1.16). */
     for (uint8_t i = 0u; (i < TWI_RECOVER_CLOCKS) && ((PINC & _BV(TWI_SDA_BIT)) == 0u); ++i) {
         DDRC |= _BV(DDC5);
-        _delay_us(TWI_RECOVER_HALF_US);
+        twi_recover_half();
         DDRC &= (uint8_t)~_BV(DDC5);
-        _delay_us(TWI_RECOVER_HALF_US);
+        twi_recover_half();
     }
 
     /* STOP with SCL still released (high): SDA low (seen as a START, which resets every
      * slave's bit counter), then SDA released (the STOP). Not lowering SCL first avoids a
      * tenth clock during which a slave-transmitter could drive its next bit and mask the STOP. */
     DDRC |= _BV(DDC4);
-    _delay_us(TWI_RECOVER_HALF_US);
+    twi_recover_half();
     DDRC &= (uint8_t)~_BV(DDC4);
-    _delay_us(TWI_RECOVER_HALF_US);
+    twi_recover_half();
 
     const bool sda_high = (PINC & _BV(TWI_SDA_BIT)) != 0u;
     twi_init();

@@ -45,12 +45,8 @@ static volatile uint8_t s_tx_tail;  /* written by the UDRE ISR (or uart_putc wit
 
 void uart_init(void)
 {
+    /* Called once, after reset: the ring indices and the overflow flag start as .bss, 0. */
     UCSR0B = 0u;
-    s_rx_head = 0u;
-    s_rx_tail = 0u;
-    s_rx_overflow = false;
-    s_tx_head = 0u;
-    s_tx_tail = 0u;
 
     /* UBRR0H first: writing UBRR0L updates the baud prescaler at once (DS UBRRnL/H). */
     UBRR0H = 0u;
@@ -76,68 +72,52 @@ bool uart_rx_pending(void)
     return s_rx_tail != s_rx_head;
 }
 
-/** Bounded wait for UDRE0 (transmit data register empty). */
-static bool uart_wait_udre(void)
-{
-    uint16_t us = UART_WAIT_LIMIT_US;
-    while ((UCSR0A & _BV(UDRE0)) == 0u) {
-        if (us == 0u) {
-            return false;
-        }
-        --us;
-        _delay_us(1);
-    }
-    return true;
-}
-
-/** Interrupts are off: the UDRE ISR cannot run, so move the ring out by polling, in order,
- *  then @p c; UDRIE0 is cleared once the ring is empty, before the wait for the last byte. */
-static void uart_putc_polled(char c)
-{
-    uint8_t tail = s_tx_tail;
-    for (;;) {
-        const bool empty = (tail == s_tx_head);
-        if (empty) {
-            UCSR0B &= (uint8_t)~_BV(UDRIE0);
-        }
-        if (!uart_wait_udre()) {
-            return;
-        }
-        if (empty) {
-            break;
-        }
-        UDR0 = s_tx_buf[tail & UART_TX_MASK];
-        tail = (uint8_t)(tail + 1u);
-        s_tx_tail = tail;
-    }
-    UDR0 = (uint8_t)c;
-}
-
+/*
+ * One bounded wait for both cases. With interrupts on, the UDRE ISR frees a slot every 85 us;
+ * with them off it cannot run, so the ring is moved out here by polling UDRE0, in order, then
+ * @p c (UDRIE0 is cleared once the ring is empty, before the wait for the last byte). The bound
+ * (per byte moved out) only matters if the transmitter has stopped: then the byte is dropped
+ * rather than the caller hung.
+ */
 void uart_putc(char c)
 {
-    if ((SREG & _BV(SREG_I)) == 0u) {
-        uart_putc_polled(c);
-        return;
-    }
-
-    /* The UDRE ISR frees a slot every 85 us; the bound only matters if the transmitter has
-     * stopped (then the byte is dropped rather than the caller hung). */
+    const bool polled = (SREG & _BV(SREG_I)) == 0u;
     uint16_t us = UART_WAIT_LIMIT_US;
-    while ((uint8_t)(s_tx_head - s_tx_tail) >= UART_TX_SIZE) {
+    for (;;) {
+        const uint8_t head = s_tx_head;
+        const uint8_t tail = s_tx_tail;
+        if (!polled) {
+            if ((uint8_t)(head - tail) < UART_TX_SIZE) {
+                s_tx_buf[head & UART_TX_MASK] = (uint8_t)c;
+                /* UCSR0B is outside the sbi/cbi range: its read-modify-write must not
+                 * interleave with the ISR clearing UDRIE0. */
+                ATOMIC_BLOCK(ATOMIC_FORCEON) {
+                    s_tx_head = (uint8_t)(head + 1u);
+                    UCSR0B |= _BV(UDRIE0);
+                }
+                return;
+            }
+        } else {
+            const bool empty = (tail == head);
+            if (empty) {
+                UCSR0B &= (uint8_t)~_BV(UDRIE0);
+            }
+            if ((UCSR0A & _BV(UDRE0)) != 0u) {
+                if (empty) {
+                    UDR0 = (uint8_t)c;
+                    return;
+                }
+                UDR0 = s_tx_buf[tail & UART_TX_MASK];
+                s_tx_tail = (uint8_t)(tail + 1u);
+                us = UART_WAIT_LIMIT_US;
+                continue;
+            }
+        }
         if (us == 0u) {
             return;
         }
         --us;
         _delay_us(1);
-    }
-
-    const uint8_t head = s_tx_head;
-    s_tx_buf[head & UART_TX_MASK] = (uint8_t)c;
-    /* UCSR0B is outside the sbi/cbi range: its read-modify-write must not interleave with the
-     * ISR clearing UDRIE0. */
-    ATOMIC_BLOCK(ATOMIC_FORCEON) {
-        s_tx_head = (uint8_t)(head + 1u);
-        UCSR0B |= _BV(UDRIE0);
     }
 }
 

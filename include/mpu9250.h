@@ -71,7 +71,7 @@ typedef struct {
  * @brief Probe, reset and configure the IMU and its magnetometer.
  * @return STATUS_OK with dev->imu and dev->has_mag set (an MPU6500, or an AK8963 that does not
  *         answer, is OK with has_mag = false); STATUS_NACK / STATUS_TIMEOUT when no IMU answers;
- *         STATUS_ID for an unknown WHO_AM_I (dev->imu = IMU_NONE in both cases).
+ *         STATUS_ID for an unknown WHO_AM_I; dev->imu = IMU_NONE after any error.
  */
 status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config_t *cfg)
     WARN_UNUSED;
