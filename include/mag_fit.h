@@ -127,7 +127,6 @@ typedef struct {
             float dz;      /**< det T (frame change), then det Z */
             float lam;     /**< smallest eigenvalue, Newton iterate */
             float t;       /**< scratch of the programs */
-            float mu[3];   /**< centre in the sensor frame (frame change) */
             float h[3][3]; /**< adjugate, covariance */
             float g[3][3]; /**< adjugate, then the covariance product */
             float z[3][3]; /**< Denman-Beavers Z (the square root Y is res.w, which holds the

@@ -61,20 +61,24 @@ void calib_apply_mag(const calib_t *c, float v[3])
 #define F_200   0x4348u   /* 200 */
 #define F_1000  0x447Au   /* 1000 */
 #define F_NEG   0x8000u   /* the sign bit */
-#define RANGE_MATRIX { 1u, F_HALF, F_2 }, { 3u, F_NEG | F_HALF, F_HALF }, { 1u, F_HALF, F_2 }, \
-                     { 3u, F_NEG | F_HALF, F_HALF }, { 1u, F_HALF, F_2 }
-static const struct {
-    uint8_t count;
-    uint16_t lo;  /* the float's bits >> 16 */
-    uint16_t hi;
-} RANGES[] PROGMEM = {
-    { 3u, F_NEG | F_5, F_5 },       /* accel offset, m/s^2 */
-    RANGE_MATRIX,                   /* accel matrix */
-    { 3u, F_NEG | F_50, F_50 },     /* gyro bias, deg/s */
-    { 3u, F_NEG | F_1000, F_1000 }, /* hard iron, uT */
-    RANGE_MATRIX,                   /* soft iron */
-    { 1u, F_NEG | F_0, F_200 },     /* field strength, uT (from -0) */
-    { 1u, F_NEG | F_180, F_180 },   /* declination, deg */
+/* the distinct ranges: lo, hi (the float's bits >> 16) */
+enum { L_ACC, L_DIAG, L_OFF, L_GYRO, L_IRON, L_FIELD, L_DECL };
+static const uint16_t LIMITS[][2] PROGMEM = {
+    { F_NEG | F_5, F_5 },       /* accel offset, m/s^2 */
+    { F_HALF, F_2 },            /* matrix diagonal */
+    { F_NEG | F_HALF, F_HALF }, /* matrix off-diagonal */
+    { F_NEG | F_50, F_50 },     /* gyro bias, deg/s */
+    { F_NEG | F_1000, F_1000 }, /* hard iron, uT */
+    { F_NEG | F_0, F_200 },     /* field strength, uT (from -0) */
+    { F_NEG | F_180, F_180 },   /* declination, deg */
+};
+/* the runs of floats in record order: count << 4 | range */
+#define RUN(n, l) ((uint8_t)(((n) << 4) | (l)))
+#define RUNS_MATRIX RUN(1u, L_DIAG), RUN(3u, L_OFF), RUN(1u, L_DIAG), RUN(3u, L_OFF), \
+                    RUN(1u, L_DIAG)
+static const uint8_t RUNS[] PROGMEM = {
+    RUN(3u, L_ACC), RUNS_MATRIX, RUN(3u, L_GYRO), RUN(3u, L_IRON), RUNS_MATRIX,
+    RUN(1u, L_FIELD), RUN(1u, L_DECL)
 };
 
 /* The bits of a float as an unsigned integer that orders as the float does: the sign bit flipped
@@ -90,10 +94,12 @@ bool calib_is_plausible(const calib_t *c)
 {
     /* the floats lead calib_t in record order (checked at compile time in cal_store.c) */
     const float *v = c->accel_offset_mps2;
-    for (uint8_t r = 0u; r < (uint8_t)(sizeof RANGES / sizeof RANGES[0]); r++) {
-        const uint32_t lo = key((uint32_t)PGM_READ_U16(&RANGES[r].lo) << 16);
-        const uint32_t hi = key((uint32_t)PGM_READ_U16(&RANGES[r].hi) << 16);
-        for (uint8_t i = PGM_READ_U8(&RANGES[r].count); i != 0u; i--, v++) {
+    for (uint8_t r = 0u; r < (uint8_t)sizeof RUNS; r++) {
+        const uint8_t run = PGM_READ_U8(&RUNS[r]);
+        const uint16_t *lim = LIMITS[run & 15u];
+        const uint32_t lo = key((uint32_t)PGM_READ_U16(&lim[0]) << 16);
+        const uint32_t hi = key((uint32_t)PGM_READ_U16(&lim[1]) << 16);
+        for (uint8_t i = (uint8_t)(run >> 4); i != 0u; i--, v++) {
             uint32_t bits;
             memcpy(&bits, v, sizeof bits);
             const uint32_t k = key(bits);

@@ -200,8 +200,10 @@ static void mul_sub(uint8_t *d, const uint8_t *x, int16_t k)
     }
 }
 
-/* sum_k a[k sa] b[k sb], k < n: public, shared with cal_proc.c and calib.c (mag_fit.h) */
-float mag_fit_dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t sb)
+/* sum_k a[k sa] b[k sb], k < n: public, shared with cal_proc.c and calib.c (mag_fit.h). Out
+ * of line: with fewer callers gcc -flto inlines it into mat3_mul(), mag_fit_adj3() and
+ * calib_apply() (+200 bytes). */
+NOINLINE float mag_fit_dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t sb)
 {
     float acc = 0.0f;
     for (; n != 0u; n--) {
@@ -298,7 +300,8 @@ enum { CB_X, CB_Y, CB_4, CB_THIRD, CB_N }; /* inv_cbrt()'s fvm registers */
     CB_Y, CB_4, CB_X, CB_Y, FVM_MUL, CB_Y, FVM_MUL, CB_Y, FVM_MUL, FVM_SUB, FVM_MUL, CB_THIRD, \
     FVM_MUL, FVM_ST(CB_Y)
 /* y <- y (4 - x y y y) (1 / 3) three times, as C would evaluate it; 4 = 2 2 and 1 / 3 from a
- * division, both exact or correctly rounded like the literals */
+ * division, both exact or correctly rounded like the literals. (One step run three times from
+ * C would save 22 bytes but add 2,300 cycles to the longest solve step, PH_SCALE's.) */
 static const uint8_t P_CBRT[] PROGMEM = {
     FVM_K_2, FVM_DUP, FVM_MUL, FVM_ST(CB_4), FVM_K_1, FVM_K_2, FVM_K_1, FVM_ADD, FVM_DIV,
     FVM_ST(CB_THIRD), CB_STEP, CB_STEP, CB_STEP, FVM_END
@@ -318,11 +321,7 @@ static NOINLINE float inv_cbrt(float x)
 
 void mag_fit_config_default(mag_fit_config_t *cfg)
 {
-    const uint8_t *src = (const uint8_t *)&CFG_DEFAULT;
-    uint8_t *dst = (uint8_t *)cfg;
-    for (uint8_t i = 0u; i < sizeof *cfg; i++) {
-        dst[i] = PGM_READ_U8(src + i);
-    }
+    memcpy_P(cfg, &CFG_DEFAULT, sizeof *cfg);
 }
 
 void mag_fit_init(mag_fit_t *fit)
@@ -478,9 +477,9 @@ static NOINLINE mag_fit_status_t finish(mag_fit_solver_t *sv, mag_fit_status_t s
                                       offsetof(mag_fit_solver_t, u.l[L_P])) / 4u))
 enum {
     R_S = RA(s), R_GAMMA = RA(u.e.gamma), R_D = RA(u.e.d), R_DY = RA(u.e.dy),
-    R_DZ = RA(u.e.dz), R_LAM = RA(u.e.lam), R_T = RA(u.e.t), R_MU = RA(u.e.mu[0]),
+    R_DZ = RA(u.e.dz), R_LAM = RA(u.e.lam), R_T = RA(u.e.t),
     R_H = RA(u.e.h[0][0]), R_G = RA(u.e.g[0][0]), R_Z = RA(u.e.z[0][0]), R_A = RA(u.e.a[0][0]),
-    R_P = RB(u.l[L_P]), R_E2 = RB(u.l[L_E2]), R_C = RB(res.centre[0]),
+    R_P = RB(u.l[L_P]), R_E2 = RB(u.l[L_E2]), R_C = RB(res.centre[0]), R_W = RB(res.w[0][0]),
     R_FIELD = RB(res.field), R_RES = RB(res.residual_pct)
 };
 /* entry (i, j) of the 3 x 3 matrix at register m */
@@ -542,10 +541,16 @@ static const uint8_t P_POSDEF[] PROGMEM = {
 static const uint8_t P_CENTRE[] PROGMEM = {
     FVM_K_1, CENTRE_AXIS(0u), CENTRE_AXIS(1u), CENTRE_AXIS(2u), FVM_ST(R_GAMMA), FVM_END
 };
-/* t = 1 / det^2 T (C scales A_y by it), then det A' = det A_y / gamma^3 into d */
+/* centre_y = T centre (T still in res.w; each row summed from 0 as mag_fit_dot() does, all
+ * three on the stack before the centre is overwritten), t = 1 / det^2 T (C scales A_y by it),
+ * then det A' = det A_y / gamma^3 into d */
+#define FRAME_ROW(i)                                                                       \
+    FVM_K_0, M3(R_W, i, 0u), R_C, FVM_MUL, FVM_ADD, M3(R_W, i, 1u), R_C + 1u, FVM_MUL,      \
+    FVM_ADD, M3(R_W, i, 2u), R_C + 2u, FVM_MUL, FVM_ADD
 static const uint8_t P_FRAME[] PROGMEM = {
-    FVM_K_1, R_DZ, R_DZ, FVM_MUL, FVM_DIV, FVM_DUP, FVM_ST(R_T), R_D, FVM_MUL, R_GAMMA,
-    R_GAMMA, FVM_MUL, R_GAMMA, FVM_MUL, FVM_DIV, FVM_ST(R_D), FVM_END
+    FRAME_ROW(0u), FRAME_ROW(1u), FRAME_ROW(2u), FVM_ST(R_C + 2u), FVM_ST(R_C + 1u),
+    FVM_ST(R_C), FVM_K_1, R_DZ, R_DZ, FVM_MUL, FVM_DIV, FVM_DUP, FVM_ST(R_T), R_D, FVM_MUL,
+    R_GAMMA, R_GAMMA, FVM_MUL, R_GAMMA, FVM_MUL, FVM_DIV, FVM_ST(R_D), FVM_END
 };
 /* t = k = det(A')^(-1/3) from C: k / gamma into dy (C scales A_y by it), field = s sqrt(k),
  * residual = 50 sqrt(|e2|) / gamma (e2 >= 0 up to rounding; 50 = 2 25) */
@@ -802,16 +807,11 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
          * A stays for the spread: C A has the eigenvalues of C_y A_y = T C A T^-1. */
         if (idx == 0u) {
             adj_det((const float(*)[3])w, g, &sv->u.e.dz); /* g = det T T^-1 */
+            (void)run(sv, P_FRAME); /* centre_y, t and det A' (T still in res.w) */
         } else if (idx == 1u) {
             mat3_mul((const float(*)[3])a, (const float(*)[3])g, h, 0u);
-            float *mu = sv->u.e.mu;
-            memcpy(mu, res->centre, sizeof res->centre);
-            for (uint8_t i = 0u; i < 3u; i++) {
-                res->centre[i] = mag_fit_dot(w[i], mu, 3u, 1u, 1u);
-            }
         } else {
             mat3_mul((const float(*)[3])g, (const float(*)[3])h, w, 1u);
-            (void)run(sv, P_FRAME);
             mag_fit_scale(&w[0][0], 9u, sv->u.e.t);
         }
         count = 3u;
