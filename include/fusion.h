@@ -44,6 +44,8 @@
                                          keeps |f| near g for half of every cycle) */
 #define FUSION_STILL_S 1.5f         /**< ... for this long before the bias integral runs, s
                                          (no bias learning while recovering) */
+#define FUSION_BIAS_MAX_RADPS 0.35f /**< the bias estimate's bound, rad/s (20 deg/s: the
+                                         MPU9250 ZRO tolerance is +-5 deg/s) */
 /** @} */
 
 /** Filter state, caller-allocated. Treat the fields as read-only. */

@@ -36,6 +36,21 @@ enum {
     FVM_K_2,        /**< 2 */
     FVM_K_RAD,      /**< pi / 180 */
     FVM_K_DEG,      /**< 180 / pi */
+    FVM_K_HALF_RAD, /**< pi / 360: degrees to half angles in rad */
+    FVM_K_RSQRT_A,  /**< the Newton step of FVM_RSQRT0: y0 A (B - x y0^2) */
+    FVM_K_RSQRT_B,
+    FVM_K_ROLL_MIN, /**< -179.99998, the float above -180 (x <= -180 is this > x) */
+    /* the filter's constants (fusion.h, fusion.c) */
+    FVM_K_BIAS_MAX,     /**< the bias feedback's bound, rad/s */
+    FVM_K_STILL_TURN2,  /**< FUSION_STILL_TURN^2 */
+    FVM_K_REJECT_HOLD,  /**< FUSION_REJECT_HOLD_S */
+    FVM_K_RECOVERY,     /**< FUSION_RECOVERY_S */
+    FVM_K_NINTH,        /**< 1/9 */
+    FVM_K_NEAR_LO,      /**< 0.98: quat_normalise()'s bounds of |q|^2 */
+    FVM_K_NEAR_HI,      /**< 1.02 */
+    FVM_K_TINY2,        /**< 1e-12 */
+    FVM_K_INF,          /**< +infinity */
+    FVM_K_ONE_UP,       /**< 1.0000001, the float above 1 (x <= 1 is this > x) */
     FVM_K_COUNT_    /* not a constant: the table's size is FVM_K_COUNT_ - FVM_K_0 */
 };
 
@@ -44,13 +59,18 @@ enum {
     FVM_SUB,        /**< x - y */
     FVM_MUL,        /**< x * y */
     FVM_DIV,        /**< x / y */
-    FVM_NEG,        /**< -y */
+    FVM_ATAN2,      /**< atan2(x, y), rad */
+    FVM_NEG,        /**< -y (the unary functions of the top from here to FVM_RSQRT0) */
     FVM_SQRT,       /**< sqrt(y) */
+    FVM_SIN,        /**< sin(y), y in rad */
+    FVM_COS,        /**< cos(y), y in rad */
+    FVM_RSQRT0,     /**< the first guess of 1/sqrt(y) (y > 0 and finite) of Moroz et al.
+                         (2018), for a Newton step in the program */
     FVM_DUP,        /**< y y */
+    FVM_ABS,        /**< |y| (but -0 and a NaN keep their sign) */
     FVM_SWAP,       /**< y x */
     FVM_MIN,        /**< (y < x) ? y : x (so a NaN x stays) */
     FVM_MAX,        /**< (y > x) ? y : x */
-    FVM_ABS,        /**< |y| */
     FVM_GT,         /**< pops x and y, shifts (x > y) into the flags (false for NaN) */
     FVM_END         /**< stop */
 };

@@ -42,7 +42,6 @@
 #define GYRO_MAX_DPS 4000.0f    /* twice the MPU9250's largest range: anything above is junk */
 #define ACC_MAX_MPS2 2000.0f    /* far above the 16 g range */
 #define MAG_MAX_UT 5000.0f      /* AK8963 range is +-4912 uT */
-#define BIAS_MAX_RADPS 0.35f    /* 20 deg/s: the MPU9250 ZRO tolerance is +-5 deg/s */
 #define MAG_REF_TAU_S 0.25f     /* low-pass of the magnetic reference while it is learned */
 
 
@@ -57,7 +56,6 @@ static uint32_t fbits(float x)
 }
 
 #define ABS_BITS(u) ((u) & 0x7FFFFFFFul)
-#define FINITE_ABS_BITS 0x7F800000ul   /* ABS_BITS(x) < this: x is finite */
 
 /* v != NULL and |v[i]| <= max for each (so finite), max finite */
 static bool vec_is_valid(const float *v, float max)
@@ -121,35 +119,33 @@ enum {
     Q0 = FR(q[0]), Q1 = FR(q[1]), Q2 = FR(q[2]), Q3 = FR(q[3]),
     FB0 = FR(fb_half[0]), FB1 = FR(fb_half[1]), FB2 = FR(fb_half[2]),
     B0 = FR(bias_fb[0]), B1 = FR(bias_fb[1]), B2 = FR(bias_fb[2]), TIME = FR(time_s),
-    REFV = FR(mag_ref_v), REFH = FR(mag_ref_h),
+    STILL_T = FR(still_t), REFV = FR(mag_ref_v), REFH = FR(mag_ref_h),
     DP0 = FR(down_prev[0]), DP1 = FR(down_prev[1]), DP2 = FR(down_prev[2]), GLO2 = FR(g_lo2), GHI2 = FR(g_hi2),
     TILT2 = FR(tilt_sin2),
     STILL2 = FR(still2), MAG_REJ = FR(mag_reject_ut)
 };
-/* The scratch of fusion_correct() and fusion_euler(), bank b: its first floats are constants
- * copied from SCRATCH0, then the inputs and the intermediate vectors. */
+/* The scratch of fusion_correct(), bank b: the inputs and the intermediate vectors (the
+ * programs' constants are the machine's own, FVM_K_*). */
 enum {
-    C_BMAX = FVM_SPLIT,        /* BIAS_MAX_RADPS */
-    C_TURN2,                   /* FUSION_STILL_TURN^2 */
-    AX, AY, AZ,                /* acceleration, then the measured down, unit */
+    AX = FVM_SPLIT, AY, AZ,    /* acceleration, then the measured down, unit */
     MX, MY, MZ,                /* field, uT */
     WX, WY, WZ,                /* rate, deg/s, then rad/s with the bias removed */
     HX, HY, HZ,                /* a row of R, halved: down (or north) */
     EAX, EAY, EAZ,             /* tilt error */
     EMX, EMY, EMZ,             /* heading error */
     T0, T1, T2,                /* measured east (mag), then east, halved; temporaries */
-    S0                         /* a scalar from C */
+    S0,                        /* a scalar from C */
+    DT,                        /* dt_s (0 for P_FEEDBACK after the start-up: time_s += DT) */
+    KI2                        /* P_FEEDBACK's bias gain: dt_s while still or 0 (memset) */
 };
 /* the gains of feedback(), set by C into the temporaries */
 #define KA T0
 #define KM T1
-#define KI2 T2
 #define HALF S0
-#define DT_START AX   /* free by then */
 /* q must be first: the quaternion programs also run on a bare q[4] */
-typedef char fusion_scratch_check[(S0 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
+typedef char fusion_scratch_check[(KI2 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
                                    FR(q[0]) == 0) ? 1 : -1];
-#define SCRATCH_N (S0 + 1 - FVM_SPLIT)
+#define SCRATCH_N (KI2 + 1 - FVM_SPLIT)
 
 /* The quaternion programs run on a bare q[4] (bank a) with scratch of their own, numbered from
  * the start of bank b so that their callers' arrays are small (they sit on deep stack paths:
@@ -159,12 +155,13 @@ enum {
     QD0 = FVM_SPLIT, QD1, QD2, /* quat_euler: minus the down row (a specific force) */
     QN0, QN1, QN2,             /* ... the north row */
     QE0, QE1, QE2,             /* ... the east row */
-    QC0 = FVM_SPLIT, QC1, QC2, /* quat_from_euler: cosines of the half angles */
+    QYAW,                      /* ... the yaw, degrees */
+    QC0 = FVM_SPLIT, QC1, QC2, /* quat_from_euler: the angles, then the half angles' cosines */
     QS0, QS1, QS2,             /* ... sines */
     QCC, QSS, QCS, QSC         /* ... their products */
 };
 #define QNORM_N 1u
-#define QEULER_N (QE2 + 1u - FVM_SPLIT)
+#define QEULER_N (QYAW + 1u - FVM_SPLIT)
 #define QFROM_N (QSC + 1u - FVM_SPLIT)
 
 /* o = u x v, o distinct from u and v: fvm code, 24 bytes, written out where it is needed */
@@ -188,15 +185,6 @@ enum {
 #define SCALE3(x, y, z, k)                                                           \
     x, k, FVM_MUL, FVM_ST(x), y, k, FVM_MUL, FVM_ST(y), z, k, FVM_MUL, FVM_ST(z)
 
-static const float SCRATCH0[2] PROGMEM = {
-    BIAS_MAX_RADPS, FUSION_STILL_TURN * FUSION_STILL_TURN
-};
-
-static void scratch_init(float *b)
-{
-    memset(b, 0, SCRATCH_N * sizeof(float));
-    memcpy_P(b, SCRATCH0, sizeof SCRATCH0);
-}
 
 /* |acc|^2 into T1 and S0 */
 static const uint8_t P_ACC_N2[] PROGMEM = {
@@ -250,26 +238,31 @@ static const uint8_t P_STILL[] PROGMEM = {
     WY, FVM_K_RAD, FVM_MUL, B1, FVM_ADD, FVM_ST(WY),
     WZ, FVM_K_RAD, FVM_MUL, B2, FVM_ADD, FVM_ST(WZ),
     STILL2, DOT(WX, WY, WZ, WX, WY, WZ), FVM_GT,
-    C_TURN2, DIFF2(AX, DP0), DIFF2(AY, DP1), FVM_ADD, DIFF2(AZ, DP2), FVM_ADD, FVM_GT,
+    FVM_K_STILL_TURN2, DIFF2(AX, DP0), DIFF2(AY, DP1), FVM_ADD, DIFF2(AZ, DP2), FVM_ADD, FVM_GT,
     AX, FVM_ST(DP0), AY, FVM_ST(DP1), AZ, FVM_ST(DP2), FVM_END
 };
-/* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half; time_s += DT_START (KA KM
+/* still_t += dt */
+static const uint8_t P_STILL_T[] PROGMEM = { STILL_T, DT, FVM_ADD, FVM_ST(STILL_T), FVM_END };
+/* bias += ki2 (ea + em), clamped; fb = (bias + ka ea + km em) half; time_s += DT (KA KM
  * from C; KI2 = dt or 0, times 2 FUSION_KI = 2/5 here; HALF = sample_dt, halved here) */
 #define FEEDBACK_AXIS(b, ea, em, fb)                                                        \
-    b, KI2, ea, em, FVM_ADD, FVM_MUL, FVM_ADD, C_BMAX, FVM_MIN, C_BMAX, FVM_NEG, FVM_MAX,   \
-    FVM_DUP, FVM_ST(b), KA, ea, FVM_MUL, FVM_ADD, KM, em, FVM_MUL, FVM_ADD, HALF, FVM_MUL, \
-    FVM_ST(fb)
+    b, KI2, ea, em, FVM_ADD, FVM_MUL, FVM_ADD, FVM_K_BIAS_MAX, FVM_MIN, FVM_K_BIAS_MAX,       \
+    FVM_NEG, FVM_MAX, FVM_DUP, FVM_ST(b), KA, ea, FVM_MUL, FVM_ADD, KM, em, FVM_MUL, FVM_ADD, \
+    HALF, FVM_MUL, FVM_ST(fb)
 static const uint8_t P_FEEDBACK[] PROGMEM = {
     KI2, FVM_K_2, FVM_K_2, FVM_K_2, FVM_MUL, FVM_K_1, FVM_ADD, FVM_DIV, FVM_MUL, FVM_ST(KI2),
     HALF, FVM_K_HALF, FVM_MUL, FVM_ST(HALF),
     FEEDBACK_AXIS(B0, EAX, EMX, FB0), FEEDBACK_AXIS(B1, EAY, EMY, FB1),
-    FEEDBACK_AXIS(B2, EAZ, EMZ, FB2), TIME, DT_START, FVM_ADD, FVM_ST(TIME), FVM_END
+    FEEDBACK_AXIS(B2, EAZ, EMZ, FB2), TIME, DT, FVM_ADD, FVM_ST(TIME), FVM_END
 };
 /* the estimated down halved into H */
 static const uint8_t P_DOWN[] PROGMEM = { ROW_DOWN(HX, HY, HZ), FVM_END };
-/* |q|^2 into S0 */
+/* n2 = |q|^2 into QN; the flags (all false for a NaN): bit 3 n2 > 0.98, bit 2 n2 < 1.02, bit 1
+ * n2 > 1e-12, bit 0 n2 < inf */
 static const uint8_t P_NORM2[] PROGMEM = {
-    DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_ST(QN), FVM_END
+    DOT(Q1, Q2, Q3, Q1, Q2, Q3), Q0, Q0, FVM_MUL, FVM_ADD, FVM_DUP, FVM_ST(QN),
+    FVM_K_NEAR_LO, FVM_GT, FVM_K_NEAR_HI, QN, FVM_GT, QN, FVM_K_TINY2, FVM_GT, FVM_K_INF, QN,
+    FVM_GT, FVM_END
 };
 /* the scale of q from S0 = |q|^2: near 1 a Newton step of 1/sqrt from 1 (error
  * 3/8 (n2 - 1)^2), else 1/sqrt(n2) */
@@ -280,8 +273,12 @@ static const uint8_t P_SC_FAR[] PROGMEM = { FVM_K_1, QN, FVM_SQRT, FVM_DIV, FVM_
 /* q *= S0 */
 static const uint8_t P_QSCALE[] PROGMEM = { SCALE3(Q1, Q2, Q3, QN), Q0, QN, FVM_MUL,
                                             FVM_ST(Q0), FVM_END };
-/* the ZYX quaternion from the cosines (AX AY AZ) and sines (MX MY MZ) of the half angles */
+/* the ZYX quaternion of the angles in degrees at QC0 QC1 QC2: the cosines (into QC0 QC1 QC2)
+ * and sines (QS0 QS1 QS2) of the half angles, then their products */
+#define HALF_COS_SIN(e, s) \
+    e, FVM_K_HALF_RAD, FVM_MUL, FVM_DUP, FVM_COS, FVM_ST(e), FVM_SIN, FVM_ST(s)
 static const uint8_t P_FROM_EULER[] PROGMEM = {
+    HALF_COS_SIN(QC0, QS0), HALF_COS_SIN(QC1, QS1), HALF_COS_SIN(QC2, QS2),
     QC1, QC2, FVM_MUL, FVM_ST(QCC),   /* cc */
     QS1, QS2, FVM_MUL, FVM_ST(QSS),   /* ss */
     QC1, QS2, FVM_MUL, FVM_ST(QCS),   /* cs */
@@ -291,10 +288,16 @@ static const uint8_t P_FROM_EULER[] PROGMEM = {
     QC0, QSC, FVM_MUL, QS0, QCS, FVM_MUL, FVM_ADD, FVM_ST(Q2),
     QC0, QCS, FVM_MUL, QS0, QSC, FVM_MUL, FVM_SUB, FVM_ST(Q3), FVM_END
 };
-/* minus the estimated down into A (a specific force), the north row into H, east into T */
+/* minus the estimated down into QD (a specific force), the north row into QN, east into QE,
+ * the yaw atan2(R10, R00) in degrees into QYAW; the flags: bit 3 the yaw is not a NaN
+ * (the atan2 is in [-pi, pi], below 180 / pi), bits 2-0 |QD0|, |QD1|, |QD2| <= 1 (the float
+ * above 1 is greater: false for a NaN) */
+#define AT_MOST_1(r) FVM_K_ONE_UP, r, FVM_ABS, FVM_GT
 static const uint8_t P_EULER[] PROGMEM = {
     ROW_DOWN(QD0, QD1, QD2), QD0, FVM_NEG, FVM_ST(QD0), QD1, FVM_NEG, FVM_ST(QD1), QD2, FVM_NEG,
-    FVM_ST(QD2), ROW_NORTH(QN0, QN1, QN2), ROW_EAST(QE0, QE1, QE2), FVM_END
+    FVM_ST(QD2), ROW_NORTH(QN0, QN1, QN2), ROW_EAST(QE0, QE1, QE2),
+    QE0, QN0, FVM_ATAN2, FVM_DUP, FVM_K_DEG, FVM_SWAP, FVM_GT, FVM_K_DEG, FVM_MUL,
+    FVM_ST(QYAW), AT_MOST_1(QD0), AT_MOST_1(QD1), AT_MOST_1(QD2), FVM_END
 };
 
 static uint8_t run(const uint8_t *prog, fusion_t *f, float *b)
@@ -307,13 +310,7 @@ static uint8_t run(const uint8_t *prog, fusion_t *f, float *b)
 void quat_from_euler(float q[4], const float e_deg[3])
 {
     float b[QFROM_N];
-    float *c = &b[QC0 - FVM_SPLIT];
-    float *s = &b[QS0 - FVM_SPLIT];
-    for (uint8_t i = 0u; i < 3u; i++) {
-        const float h = e_deg[i] * (0.5f * RAD_PER_DEG);
-        *c++ = (float)cosf(h);
-        *s++ = (float)sinf(h);
-    }
+    memcpy(&b[QC0 - FVM_SPLIT], e_deg, 3u * sizeof(float));
     (void)fvm_run(P_FROM_EULER, q, b);
 }
 
@@ -348,9 +345,13 @@ static void init_from_sample(fusion_t *f, float *b, bool mag)
  * with GATE_RECOVERED when the recovery starts now. hold points at acc_hold_t or mag_hold_t; the
  * accumulated time (acc_bad_t, mag_bad_t) follows: the programs run on them as bank a.
  */
-static const float GATE_K[3] PROGMEM = { FUSION_REJECT_HOLD_S, FUSION_RECOVERY_S, 1.0f / 9.0f };
-/* the registers of the gate programs: a = hold (then the rejected time), b = GATE_K, dt */
-enum { G_HOLD = 0, G_BAD_T = 1, G_HOLD_S = FVM_SPLIT, G_RECOVERY_S, G_NINTH, G_DT };
+/* the registers of the gate programs: a = hold (then the rejected time), b = the scratch of
+ * fusion_correct() (its DT) */
+enum { G_HOLD = 0, G_BAD_T = 1 };
+#define G_DT DT
+#define G_HOLD_S FVM_K_REJECT_HOLD
+#define G_RECOVERY_S FVM_K_RECOVERY
+#define G_NINTH FVM_K_NINTH
 /* recovering: rejected time -= dt (not below 0), hold = 0; flag: the time is still > 0 */
 static const uint8_t P_GATE_RECOVERING[] PROGMEM = {
     G_BAD_T, G_DT, FVM_SUB, FVM_K_0, FVM_MAX, FVM_DUP, FVM_ST(G_BAD_T), FVM_K_0, FVM_GT,
@@ -376,11 +377,8 @@ static const uint8_t P_GATE_GOOD[] PROGMEM = {
 #define GATE_BAD 1u
 #define GATE_COUNT 2u
 
-static NOINLINE uint8_t gate(fusion_t *f, uint8_t bad, float dt, float *hold, uint8_t recover_flag)
+static NOINLINE uint8_t gate(fusion_t *f, uint8_t bad, float *g, float *hold, uint8_t recover_flag)
 {
-    float g[4];   /* GATE_K, then dt */
-    memcpy_P(g, GATE_K, sizeof GATE_K);
-    g[G_DT - FVM_SPLIT] = dt;
     if ((f->flags & recover_flag) != 0u) {
         if (fvm_run(P_GATE_RECOVERING, hold, g) == 0u) {
             f->flags &= (uint8_t)~recover_flag;
@@ -463,13 +461,11 @@ void fusion_predict(fusion_t *f, const float half_angle_rad[3])
 bool quat_normalise(float q[4])
 {
     float b[QNORM_N];
-    (void)fvm_run(P_NORM2, q, b);
-    /* n2 >= 0 or NaN: its bits order it (fbits); -NaN and -0 fail both tests */
-    const uint32_t n2 = fbits(b[QN - FVM_SPLIT]);
+    const uint8_t fl = fvm_run(P_NORM2, q, b);
     const uint8_t *sc;
-    if (n2 > fbits(0.98f) && n2 < fbits(1.02f)) {
+    if ((fl & 0x0Cu) == 0x0Cu) {
         sc = P_SC_NEAR;
-    } else if (n2 > fbits(1.0e-12f) && n2 < FINITE_ABS_BITS) {
+    } else if ((fl & 0x03u) == 0x03u) {
         sc = P_SC_FAR;
     } else {
         return false;
@@ -491,21 +487,15 @@ static bool normalise_q(fusion_t *f)
 }
 
 /*
- * 1/sqrt(x) with one Newton step and the constants of Moroz et al. (2018): relative error below
- * 6.5e-4, which only scales a vector we then use as a direction. Three multiplications instead
- * of a sqrt and a division (about 1,000 AVR cycles). x must be positive and finite.
+ * 1/sqrt(x) of S0 with one Newton step and the constants of Moroz et al. (2018): relative error
+ * below 6.5e-4, which only scales a vector we then use as a direction. Three multiplications
+ * instead of a sqrt and a division (about 1,000 AVR cycles). x must be positive and finite.
+ * y0 = FVM_RSQRT0(x) into S0, then y0 (A (B - (x y0) y0)).
  */
-static float inv_sqrt(float x)
-{
-    union {
-        float f;
-        uint32_t i;
-    } u;
-    u.f = x;
-    u.i = 0x5F1FFFF9ul - (u.i >> 1);
-    u.f *= 0.703952253f * (2.38924456f - x * u.f * u.f);
-    return u.f;
-}
+static const uint8_t P_RSQRT[] PROGMEM = {
+    S0, FVM_DUP, FVM_RSQRT0, FVM_DUP, FVM_ST(S0), FVM_MUL, S0, FVM_MUL, FVM_K_RSQRT_B, FVM_SWAP,
+    FVM_SUB, FVM_K_RSQRT_A, FVM_MUL, S0, FVM_MUL, FVM_ST(S0), FVM_END
+};
 
 /* Run prog, which leaves r = |v|^2 (finite, >= 0) in S0; unless r is tiny, S0 = 1/|v|. */
 static NOINLINE bool unit_scale(const uint8_t *prog, fusion_t *f, float *b)
@@ -515,13 +505,13 @@ static NOINLINE bool unit_scale(const uint8_t *prog, fusion_t *f, float *b)
     if (fbits(*s0) <= fbits(1.0e-6f)) {
         return false;
     }
-    *s0 = inv_sqrt(*s0);
+    (void)run(P_RSQRT, f, b);
     return true;
 }
 
 /* Tilt error ea (bank b) = (measured down) x (estimated down) / 2 from the accelerometer, left
  * zero when the sample is rejected. @return whether it was used; *level: |f| is close to g. */
-static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bool *level)
+static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, bool *level)
 {
     *level = false;
     if (unit_scale(P_ACC_N2, f, b)) {
@@ -535,7 +525,7 @@ static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bo
             bad = (*level && fbits(f->still_t) >= fbits(FUSION_STEADY_S)) ?
                 (GATE_BAD | GATE_COUNT) : GATE_BAD;
         }
-        if ((gate(f, bad, dt_s, &f->acc_hold_t, FLAG_ACC_RECOVER) & GATE_USED) != 0u) {
+        if ((gate(f, bad, b, &f->acc_hold_t, FLAG_ACC_RECOVER) & GATE_USED) != 0u) {
             return true;
         }
     }
@@ -545,8 +535,9 @@ static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, float dt_s, bo
 
 /* Heading error em (bank b) from the magnetometer: measured east x estimated east, both
  * perpendicular to the estimated down, so em lies along it and never tilts the estimate. Left
- * zero (as scratch_init() made it) when the sample is rejected. @return whether it was used. */
-static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
+ * zero (as fusion_correct() cleared it) when the sample is rejected. @return whether it was
+ * used. */
+static NOINLINE bool mag_error(fusion_t *f, float *b, bool start)
 {
     if (!unit_scale(P_MAG_EAST, f, b)) {      /* measured east, times |m_horizontal| / 2 */
         return false;
@@ -556,12 +547,12 @@ static NOINLINE bool mag_error(fusion_t *f, float *b, bool start, float dt_s)
     if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
         k = 1.0f;
     } else if (start) {
-        k = dt_s;
+        k = b[DT - FVM_SPLIT];
     }
     f->flags |= FUSION_FLAG_MAG_REF;
     b[MZ - FVM_SPLIT] = k;
     const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
-    const uint8_t g = gate(f, (bad && !start) ? (GATE_BAD | GATE_COUNT) : 0u, dt_s,
+    const uint8_t g = gate(f, (bad && !start) ? (GATE_BAD | GATE_COUNT) : 0u, b,
                            &f->mag_hold_t, FLAG_MAG_RECOVER);
     if ((g & GATE_RECOVERED) != 0u) {
         (void)run(P_MAG_RELEARN, f, b);
@@ -600,7 +591,8 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
         return;
     }
     float b[SCRATCH_N];
-    scratch_init(b);
+    memset(b, 0, sizeof b);
+    b[DT - FVM_SPLIT] = dt_s;
     const bool acc_ok = take(&b[AX - FVM_SPLIT], acc_mps2, ACC_MAX_MPS2);
     const bool mag_ok = take(&b[MX - FVM_SPLIT], mag_ut, MAG_MAX_UT);
     (void)take(&b[WX - FVM_SPLIT], gyr_dps, GYRO_MAX_DPS);
@@ -614,13 +606,13 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     /* the times are >= 0 and finite: compared by their bits */
     const bool start = fbits(f->time_s) < fbits(FUSION_START_S);
     bool level = false;
-    const bool acc_used = acc_ok && acc_error(f, b, start, dt_s, &level);
-    const bool mag_used = mag_ok && mag_error(f, b, start, dt_s);
+    const bool acc_used = acc_ok && acc_error(f, b, start, &level);
+    const bool mag_used = mag_ok && mag_error(f, b, start);
 
     /* still: rate (bias removed) small, |f| close to g and its direction steady */
     if (level && run(P_STILL, f, b) == 3u) {
         if (fbits(f->still_t) < fbits(FUSION_STEADY_END_S)) {   /* (saturates there) */
-            f->still_t += dt_s;
+            (void)run(P_STILL_T, f, b);
         }
     } else {
         f->still_t = 0.0f;
@@ -635,10 +627,6 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     }
     /* the feedback the next predictions add: bias integral (while still) plus the gains */
     const float *gains = GAINS[0];
-    float *ki2 = &b[KI2 - FVM_SPLIT];   /* P_FEEDBACK: times 2 FUSION_KI */
-    float *dt_start = &b[DT_START - FVM_SPLIT];   /* time_s += this */
-    *dt_start = dt_s;
-    *ki2 = 0.0f;
     if (!start) {
         /* Still (|f| close to g, no rotation): the gyro adds nothing to the references, so
          * both gains go up and the error the motion left (mostly the gyro's scale error, up
@@ -650,13 +638,13 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
             row = (st >= fbits(FUSION_STEADY_END_S)) ? 3u : 2u;
         }
         gains = GAINS[row];
-        *dt_start = 0.0f;
+        b[DT - FVM_SPLIT] = 0.0f;   /* time_s saturates */
         /* (not while recovering: the error then is what the rejection let build up, not the
          * gyro's bias) */
         if (fbits(f->still_t) >= fbits(FUSION_STILL_S) && (acc_used || mag_used) &&
             (fl & (FLAG_ACC_RECOVER | FLAG_MAG_RECOVER)) == 0u) {
             fl |= FUSION_FLAG_STILL;
-            *ki2 = dt_s;
+            b[KI2 - FVM_SPLIT] = dt_s;   /* P_FEEDBACK: times 2 FUSION_KI */
         }
     }
     f->flags = fl;
@@ -690,15 +678,16 @@ void quat_euler(const float q[4], float e_deg[3])
      * (specific force = -down); yaw is atan2(R10, R00). Between corrections |q| drifts by less
      * than 1e-3, which scales the rows alike and leaves these ratios alone. */
     float b[QEULER_N];
-    (void)fvm_run(P_EULER, (float *)(uintptr_t)q, b);   /* P_EULER only reads bank a */
+    /* (P_EULER only reads bank a) */
+    const uint8_t ok = fvm_run(P_EULER, (float *)(uintptr_t)q, b);
     float *d = &b[QD0 - FVM_SPLIT];
-    float yaw = (float)atan2f(b[QE0 - FVM_SPLIT], b[QN0 - FVM_SPLIT]);
-    if (!vec_is_valid(d, 1.0f) || !(yaw == yaw)) {
-        memset(d, 0, 3u * sizeof(float));   /* cannot happen with clamped inputs: level, north */
-        yaw = 0.0f;
+    if (ok != 0x0Fu) {   /* (as vec_is_valid(d, 1) and the yaw not a NaN) */
+        /* cannot happen with clamped inputs: level, north */
+        memset(d, 0, 3u * sizeof(float));
+        b[QYAW - FVM_SPLIT] = 0.0f;
     }
     angles_accel_roll_pitch(d, &e_deg[0], &e_deg[1]);
-    e_deg[2] = angles_wrap360(yaw * DEG_PER_RAD);
+    e_deg[2] = angles_wrap360(b[QYAW - FVM_SPLIT]);
 }
 
 void fusion_euler(const fusion_t *f, float *roll_deg, float *pitch_deg, float *yaw_deg)

@@ -17,7 +17,6 @@
 #include "status.h"
 
 #define DEG_PER_RAD 57.29577951f
-#define RAD_PER_DEG 0.01745329252f
 
 /* The bits of a float as a signed integer. For floats that are not NaN, a >= b for b >= 0 is
  * the same as bits(a) >= bits(b) (positive floats order like their bits, negative ones have the
@@ -35,7 +34,7 @@ static int32_t bits_of(float x)
 #define BITS_360 0x43B40000L   /* 360.0f */
 #define BITS_1E6 0x49742400L   /* 1.0e6f */
 
-float angles_wrap360(float deg)
+NOINLINE float angles_wrap360(float deg)
 {
     if ((bits_of(deg) & 0x7FFFFFFFL) > BITS_1E6) {
         return 0.0f;  /* |deg| > 1e6, infinite or NaN */
@@ -65,48 +64,43 @@ NOINLINE float angles_atan2_deg(float y, float x)
 /* Registers: bank a is the caller's vector (read only), bank b the scratch of one call. */
 enum { V0 = 0, V1, V2 };
 enum { S_Y = FVM_SPLIT, S_X, S_SP, S_CP, S_ST, S_CT };
+/* atan2(x, y) in degrees, as angles_atan2_deg() */
+#define ATAN2_DEG FVM_ATAN2, FVM_K_DEG, FVM_MUL
 
-/* roll's atan2 arguments -f_y, -f_z into S_Y, S_X; sqrt(f_y^2 + f_z^2) into S_SP */
+/* pitch atan2(f_x, sqrt(f_y^2 + f_z^2)) into S_X, roll atan2(-f_y, -f_z) into S_Y; the flag:
+ * roll <= -180 (as -179.99998, the float above -180, > roll: false for a NaN) */
 static const uint8_t P_TILT[] PROGMEM = {
-    V1, FVM_NEG, FVM_ST(S_Y), V2, FVM_NEG, FVM_ST(S_X),
-    V1, V1, FVM_MUL, V2, V2, FVM_MUL, FVM_ADD, FVM_SQRT, FVM_ST(S_SP), FVM_END
+    V0, V1, V1, FVM_MUL, V2, V2, FVM_MUL, FVM_ADD, FVM_SQRT, ATAN2_DEG, FVM_ST(S_X),
+    FVM_K_ROLL_MIN, V1, FVM_NEG, V2, FVM_NEG, ATAN2_DEG, FVM_DUP, FVM_ST(S_Y), FVM_GT, FVM_END
 };
 
 void angles_accel_roll_pitch(const float f[3], float *roll_deg, float *pitch_deg)
 {
-    float b[3];
-    (void)fvm_run(P_TILT, (float *)(uintptr_t)f, b);   /* P_TILT only reads bank a */
-    /* atan2f(0, 0) is 0 in C99 Annex F and avr-libc: a zero vector gives level, not NaN */
-    *pitch_deg = angles_atan2_deg(f[0], b[S_SP - FVM_SPLIT]);
-    const float roll = angles_atan2_deg(b[S_Y - FVM_SPLIT], b[S_X - FVM_SPLIT]);
-    *roll_deg = (roll <= -180.0f) ? 180.0f : roll;   /* PROTOCOL.md: roll in (-180, 180] */
+    float b[2];
+    /* (P_TILT only reads bank a) atan2f(0, 0) is 0 in C99 Annex F and avr-libc: a zero vector
+     * gives level, not NaN */
+    const uint8_t wrap = fvm_run(P_TILT, (float *)(uintptr_t)f, b);
+    *pitch_deg = b[S_X - FVM_SPLIT];
+    *roll_deg = (wrap != 0u) ? 180.0f : b[S_Y - FVM_SPLIT];   /* PROTOCOL.md: (-180, 180] */
 }
 
-/* sin and cos of the angle in degrees at s[0], into s[0] and s[1] (the angle is passed in
- * its place: the caller keeps no float of its own across the calls) */
-static NOINLINE void sin_cos_deg(float *s)
-{
-    const float r = s[0] * RAD_PER_DEG;
-    s[0] = (float)sinf(r);
-    s[1] = (float)cosf(r);
-}
-
-/* Rotate the body field back to the level frame, first undoing roll, then pitch: horizontal
- * x_h = m_x ct + (m_y sp + m_z cp) st into S_X, and -y_h = -(m_y cp - m_z sp) into S_Y */
+/* Rotate the body field back to the level frame, first undoing roll (degrees in S_SP), then
+ * pitch (in S_ST): sines and cosines of both, then horizontal x_h = m_x ct + (m_y sp + m_z cp)
+ * st into S_X and -y_h = -(m_y cp - m_z sp) into S_Y; the heading clockwise from magnetic
+ * north, atan2(-y_h, x_h) (the field's east component is -y_h in the body), into S_Y */
+#define SIN_COS_DEG(s, c) s, FVM_K_RAD, FVM_MUL, FVM_DUP, FVM_SIN, FVM_ST(s), FVM_COS, FVM_ST(c)
 static const uint8_t P_LEVEL[] PROGMEM = {
+    SIN_COS_DEG(S_SP, S_CP), SIN_COS_DEG(S_ST, S_CT),
     V0, S_CT, FVM_MUL, V1, S_SP, FVM_MUL, V2, S_CP, FVM_MUL, FVM_ADD, S_ST, FVM_MUL, FVM_ADD,
-    FVM_ST(S_X),
-    V1, S_CP, FVM_MUL, V2, S_SP, FVM_MUL, FVM_SUB, FVM_NEG, FVM_ST(S_Y), FVM_END
+    V1, S_CP, FVM_MUL, V2, S_SP, FVM_MUL, FVM_SUB, FVM_NEG, FVM_SWAP, ATAN2_DEG,
+    FVM_ST(S_Y), FVM_END
 };
 
-float angles_mag_heading(const float m[3], float roll_deg, float pitch_deg)
+NOINLINE float angles_mag_heading(const float m[3], float roll_deg, float pitch_deg)
 {
     float b[6];
     b[S_SP - FVM_SPLIT] = roll_deg;
     b[S_ST - FVM_SPLIT] = pitch_deg;
-    sin_cos_deg(&b[S_SP - FVM_SPLIT]);
-    sin_cos_deg(&b[S_ST - FVM_SPLIT]);
     (void)fvm_run(P_LEVEL, (float *)(uintptr_t)m, b);   /* P_LEVEL only reads bank a */
-    /* Heading clockwise from magnetic north: the field's east component is -yh in the body. */
-    return angles_wrap360(angles_atan2_deg(b[S_Y - FVM_SPLIT], b[S_X - FVM_SPLIT]));
+    return angles_wrap360(b[S_Y - FVM_SPLIT]);
 }
