@@ -30,6 +30,11 @@ grep -q "^PASS" "$tmp/prof" || { cat "$tmp/prof"; exit 1; }
 add=$(awk '$2=="0x01" {print $4, $6, $3}' "$tmp/prof")
 step=$(awk '$2=="0x02" {print $4, $6, $3}' "$tmp/prof")
 stack=$(sed -n 's/^stack: peak \([0-9]*\) bytes used, \([0-9]*\) free.*/\1 \2/p' "$tmp/prof")
+# the deepest run we have: the whole field calibration, then the fused attitude at 12
+# orientations, shaking and a turn, with the OLED compass (about 2.5 minutes of simulation)
+"$sim" --quiet --stack --scenario sim/tests/fusion_accuracy.scn "$elf" > "$tmp/acc" 2>&1 || {
+    cat "$tmp/acc"; exit 1; }
+stack_all=$(sed -n 's/^stack: peak \([0-9]*\) bytes used, \([0-9]*\) free.*/\1 \2/p' "$tmp/acc")
 
 # bus, from the reader of firmware/main.c: per 2 samples one FIFO read (SLA+W, register,
 # SLA+R, 24 data bytes), per 2 ms one count (SLA+W, register, SLA+R, 2 bytes), per 10 ms the
@@ -50,6 +55,9 @@ stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
     printf "%-52s %s\n" "static RAM (data + bss + noinit)" "$sram of 2048 bytes"
     set -- $stack
     printf "%-52s %s\n" "peak stack, magnetometer calibration (painted)" "$1 bytes ($2 free)"
+    set -- $stack_all
+    printf "%-52s %s\n" "peak stack, calibration + fused attitude (painted)" "$1 bytes ($2 free)"
+    printf "%-52s %s\n" "static RAM + that peak stack" "$((sram + $1)) of 2048 bytes"
     printf "%-52s %s\n" "calibration state: calp_t (in static RAM)" "$(hex calp_size) bytes"
     printf "%-52s %s\n" "  of which mag_fit_t, mag_fit_solver_t (overlaid)" "$(hex fit_size) + $(hex solver_size) bytes"
     printf "%-52s %s\n" "calibration record calib_t" "$(hex calib_size) bytes"
