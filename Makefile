@@ -159,7 +159,7 @@ fuzz: deps-fuzz
 	@$(MAKE) --no-print-directory $(FUZZ_BIN)
 	@tools/fuzz.sh $(FUZZ_BIN) $(FUZZ_RUNS) $(FUZZ_DIR)
 
-# the fusion filter is not in the firmware yet (no room): a small AVR program times it alone
+# the fusion filter alone in a small AVR program: its calls timed without the firmware around
 FUSION_BENCH := $(AVR_DIR)/fusion_bench.elf
 $(FUSION_BENCH): bench/fusion_bench.c src/fusion.c include/fusion.h src/sensor_angles.c
 	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) bench/fusion_bench.c src/fusion.c src/fvm.c src/sensor_angles.c \

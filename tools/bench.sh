@@ -75,11 +75,13 @@ stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
     printf "%-52s %s\n" "samples read (all, at the MPU9250's 1 kHz)" "$samples in $secs s"
     busy=0
     idle=0
-    for row in "0x03 sample: window sums, prediction every 2nd" \
+    for row in "0x0e FIFO transfer: decode 2 samples, their sample work" \
+               "0x03 sample: window sums, prediction every 2nd" \
                "0x04 prediction (quaternion turn, in the above)" \
                "0x05 window: means, calibration, gyro-only, correction" \
                "0x06 correction (in the above)" \
                "0x07 record: Euler angles, formatting" \
+               "0x08 Euler angles (records and compass frames)" \
                "0x09 OLED page render (128 columns)" \
                "0x0f OLED compass frame (all, incl. waits)" \
                "0x0b idle: asleep (with the interrupt that wakes it)"; do
