@@ -52,7 +52,8 @@ typedef struct {
     calp_sensor_t sensor;
     calp_sensor_t next;        /**< a chain's next procedure, begun with the next sample */
     bool chain;                /**< `cal all`: gyro, then accel, then mag */
-    uint8_t progress;          /**< for displays: faces taken (accel), coverage tens (mag) */
+    uint8_t progress;          /**< faces taken (accel: bit per face, x+ x- y+ y- z+ z-),
+                                    coverage tens printed (mag); also for displays */
     uint32_t start_ms;
     calp_block_t blk;
     uint16_t still_blocks;     /**< consecutive still blocks */
@@ -63,13 +64,11 @@ typedef struct {
     /* the sensors' parts (one at a time: the work areas share memory) */
     union {
         struct {
-            uint8_t done;          /**< bit per face: x+ x- y+ y- z+ z- */
             float mean[6][3];      /**< specific force on each face, m/s^2, body frame */
         } accel;
         struct {
             mag_fit_area_t area;   /**< area.fit while collecting; area.solve.sv over its sums */
             bool solving;
-            uint8_t reported;      /**< last progress step printed, in tens */
         } mag;
     } u;
     /* inputs of the magnetometer fit's frame change */

@@ -171,6 +171,9 @@ typedef union {
     } solve;
 } mag_fit_area_t;
 
+/** The default config's min_samples. */
+#define MAG_FIT_MIN_SAMPLES 500u
+
 /** @brief Default gates: 500 samples, 60 % bins, 40 % spread, residual 10 %, field 15..100 uT
  * with field_scale 1 (set field_scale to the units per count, or clear field_gate). */
 void mag_fit_config_default(mag_fit_config_t *cfg);
@@ -211,7 +214,8 @@ bool mag_fit_minmax(const mag_fit_t *fit, float offset[3], float scale[3]);
  * the min/max midpoint, exactly, so with a solver apart from @p fit the accumulator stays valid
  * for more samples and another solve after a refusal; a solver over the sums (mag_fit_area_t,
  * the only supported overlap) spends them once it has read them. The results are the same bits
- * either way. The solver keeps a pointer to @p fit and a copy of @p cfg. There is no abort: to
+ * either way. The solver keeps a pointer to @p fit and a copy of @p cfg (NULL: the defaults of
+ * mag_fit_config_default()). There is no abort: to
  * abandon a solve, stop stepping and mag_fit_init() the accumulator.
  */
 void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_config_t *cfg);

@@ -13,17 +13,8 @@
 #include "imu_units.h"
 #include "pgm.h"
 #include "profile.h"
-#include "sensor_angles.h"
 #include "term.h"
 
-/* Out of line and not cloned for the one calp_t of the firmware: with -flto, gcc otherwise
- * makes a copy of a function bound to the global's address (a ".constprop" clone), and every
- * field access then is a 4-byte lds/sts instead of a 2-byte ldd/std through the pointer. */
-#if defined(__GNUC__) && !defined(__clang__)
-#define KEEP_PTR __attribute__((noinline, noclone))
-#else
-#define KEEP_PTR
-#endif
 /* A pointer gcc may not take for a known address: with -flto it otherwise propagates the
  * address of the firmware's one calp_t into a function (inlined or with one caller, no clone
  * needed) and every access becomes a 4-byte absolute lds/sts instead of a 2-byte ldd/std. */
@@ -64,6 +55,23 @@ static const char *sensor_name_P(calp_sensor_t s)
 {
     return &SENSORS[PGM_READ_U8(&SENSOR_AT[(uint8_t)s & 3u])];
 }
+
+/* The first prompt of each procedure, where it starts in PROMPTS by calp_sensor_t */
+static const char PROMPTS[] PROGMEM = "Tumble the board slowly\0Keep still 3 s\0"
+                                      "Hold each face still 1 s";
+static const uint8_t PROMPT_AT[4] PROGMEM = { 0u, 24u, 39u, 0u };
+
+/* The time-outs by calp_sensor_t, in units of 16 ms: el_ms >= T exactly when el_ms / 16 >= T /
+ * 16 (floor) for a T that 16 divides; one comparison in calp_feed() for the three */
+#define TIMEOUT_16MS(t) ((uint16_t)((t) / 16u))
+typedef char timeouts_exact[(CALP_GYRO_TIMEOUT_MS % 16u == 0u &&
+                             CALP_ACCEL_TIMEOUT_MS % 16u == 0u &&
+                             CALP_MAG_TIMEOUT_MS % 16u == 0u &&
+                             CALP_ACCEL_TIMEOUT_MS / 16u <= 0xFFFFu) ? 1 : -1];
+static const uint16_t TIMEOUT_AT[4] PROGMEM = {
+    0u, TIMEOUT_16MS(CALP_GYRO_TIMEOUT_MS), TIMEOUT_16MS(CALP_ACCEL_TIMEOUT_MS),
+    TIMEOUT_16MS(CALP_MAG_TIMEOUT_MS)
+};
 
 static void event(calp_sensor_t s, const char *what_P)
 {
@@ -106,7 +114,9 @@ typedef char calp_runs_check[(offsetof(calp_t, progress) < offsetof(calp_t, star
                               offsetof(calp_t, still_blocks) < offsetof(calp_t, prompted) &&
                               offsetof(calp_t, prompted) < offsetof(calp_t, acc_sum) &&
                               offsetof(calp_t, acc_sum) < offsetof(calp_t, gyr_sum) &&
-                              offsetof(calp_t, gyr_sum) < offsetof(calp_t, sum_n)) ? 1 : -1];
+                              offsetof(calp_t, gyr_sum) < offsetof(calp_t, sum_n) &&
+                              offsetof(calp_t, sum_n) < offsetof(calp_t, u) &&
+                              offsetof(calp_t, u) < offsetof(calp_t, asa)) ? 1 : -1];
 
 static void sums_reset(calp_t *p)
 {
@@ -148,14 +158,19 @@ void *calp_scratch(calp_t *p)
     return (p->sensor == CALP_IDLE) ? (void *)&p->u : 0;
 }
 
-static void remaining_faces(uint8_t done)
+/* "# Left: x+ ..." (lead '#') or the end ". Left: ..." of a face prompt (lead '.'): the faces
+ * not yet taken, a line's end */
+static NOINLINE void faces_left(char lead, uint8_t done)
 {
+    term_putc(lead);
+    term_puts_P(PSTR(" Left:"));
     for (uint8_t f = 0u; f < 6u; f++) {
         if ((done & (1u << f)) == 0u) {
             term_putc(' ');
             term_puts_P(calp_face_name_P(f));
         }
     }
+    term_eol();
 }
 
 static uint8_t popcount6(uint8_t v)
@@ -170,26 +185,17 @@ static uint8_t popcount6(uint8_t v)
 static void begin(calp_t *p, calp_sensor_t s, uint32_t now_ms)
 {
     p->sensor = s;
-    /* progress, the block (its previous means too: unused until have_prev) and the sums */
-    memset(&p->progress, 0, offsetof(calp_t, sum_n) + sizeof p->sum_n -
-                            offsetof(calp_t, progress));
+    /* progress (no face taken, no coverage reported), the block (its previous means too: unused
+     * until have_prev), the sums and the sensor's part: mag_fit_init() is a memset of the
+     * accumulator too, and solving false */
+    memset(&p->progress, 0, offsetof(calp_t, asa) - offsetof(calp_t, progress));
     p->start_ms = now_ms;
     p->blk.start_ms = now_ms;
     event(s, PSTR("start"));
     term_eol();
-    if (s == CALP_GYRO) {
-        say_P(PSTR("Keep still 3 s"));
-    } else if (s == CALP_ACCEL) {
-        p->u.accel.done = 0u;
-        say_P(PSTR("Hold each face still 1 s"));
-        term_puts_P(PSTR("# Left:"));
-        remaining_faces(0u);
-        term_eol();
-    } else {
-        mag_fit_init(&p->u.mag.area.fit);
-        p->u.mag.solving = false;
-        p->u.mag.reported = 0u;
-        say_P(PSTR("Tumble the board slowly"));
+    say_P(&PROMPTS[PGM_READ_U8(&PROMPT_AT[(uint8_t)s & 3u])]);
+    if (s == CALP_ACCEL) {
+        faces_left('#', 0u);
     }
 }
 
@@ -310,7 +316,7 @@ static const uint8_t P_MEAN[] PROGMEM = {
     FVM_ST(FVM_SPLIT + 2u), FVM_ST(FVM_SPLIT + 1u), FVM_ST(FVM_SPLIT), FVM_END
 };
 
-static NOINLINE void still_mean(const float *sum, uint32_t n, float *out)
+static void still_mean(const float *sum, uint32_t n, float *out)
 {
     *out = (float)n;
     (void)fvm_run(P_MEAN, (float *)(uintptr_t)sum, out);   /* reads bank a only */
@@ -318,29 +324,17 @@ static NOINLINE void still_mean(const float *sum, uint32_t n, float *out)
 
 /* ------------------------------------------------------------------ gyro */
 
-static calp_event_t gyro_block(calp_t *p, bool still, uint32_t el_ms, const calib_t *cal,
-                               calib_t *out)
+/* The board was still long enough: the bias is the mean of the episode (eq. 18). */
+static calp_event_t gyro_done(calp_t *p, const calib_t *cal, calib_t *out)
 {
-    if (!still) {
-        if (p->still_blocks > 0u) {
-            say_P(PSTR("Moved: restarting"));
-        }
-        sums_reset(p);
-    } else if (p->still_blocks >= CALP_GYRO_STILL_MS / CALP_BLOCK_MS) {
-        draft(out, cal, CALIB_HAS_GYRO);
-        still_mean(p->gyr_sum, p->sum_n, out->gyro_bias_dps);
-        event(CALP_GYRO, PSTR("done bias="));
-        vec(out->gyro_bias_dps, 3u, 3u);
-        term_puts_P(S_SAMPLES);
-        term_u32(p->sum_n);
-        term_eol();
-        return finish(p);
-    }
-    if (el_ms >= CALP_GYRO_TIMEOUT_MS) {
-        say_P(PSTR("Never still"));
-        return fail(p, S_TIMEOUT);
-    }
-    return CALP_RUNNING;
+    draft(out, cal, CALIB_HAS_GYRO);
+    still_mean(p->gyr_sum, p->sum_n, out->gyro_bias_dps);
+    event(CALP_GYRO, PSTR("done bias="));
+    vec(out->gyro_bias_dps, 3u, 3u);
+    term_puts_P(S_SAMPLES);
+    term_u32(p->sum_n);
+    term_eol();
+    return finish(p);
 }
 
 /* ------------------------------------------------------------------ accelerometer */
@@ -406,24 +400,28 @@ bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
 
 /* The face programs: bank a is the mean specific force f, bank b the scratch. */
 enum { F_X = 0, F_Y, F_Z };
-enum { F_K = FVM_SPLIT, F_ACROSS, F_ALONG };
+enum { F_K = FVM_SPLIT, F_OFF };
 /* flags: bit 2 |f_y| > |f_x|, bit 1 |f_z| > |f_x|, bit 0 |f_z| > |f_y| */
 static const uint8_t P_FACE_AXIS[] PROGMEM = {
     F_Y, FVM_ABS, F_X, FVM_ABS, FVM_GT, F_Z, FVM_ABS, F_X, FVM_ABS, FVM_GT,
     F_Z, FVM_ABS, F_Y, FVM_ABS, FVM_GT, FVM_END
 };
-/* with f_k in F_K: |f across axis k| = sqrt(|f|^2 - f_k^2) and |f along k|; flag: f_k < 0 */
+/* with f_k in F_K: the angle between f and axis k, atan2(|f across axis k|, |f along k|) in
+ * degrees (as angles_atan2_deg()), |f across| = sqrt(|f|^2 - f_k^2), into F_OFF; flags: bit 1
+ * the angle above 10 deg (CALP_FACE_MAX_DEG, 2 (2 2 + 1) exactly; false for NaN), bit 0 f_k < 0 */
+typedef char face_max_is_10[((int)CALP_FACE_MAX_DEG == 10) ? 1 : -1];
 static const uint8_t P_FACE_OFF[] PROGMEM = {
     F_X, F_X, FVM_MUL, F_Y, F_Y, FVM_MUL, FVM_ADD, F_Z, F_Z, FVM_MUL, FVM_ADD,
-    F_K, F_K, FVM_MUL, FVM_SUB, FVM_SQRT, FVM_ST(F_ACROSS), F_K, FVM_ABS, FVM_ST(F_ALONG),
-    FVM_K_0, F_K, FVM_GT, FVM_END
+    F_K, F_K, FVM_MUL, FVM_SUB, FVM_SQRT, F_K, FVM_ABS, FVM_ATAN2, FVM_K_DEG, FVM_MUL,
+    FVM_DUP, FVM_ST(F_OFF), FVM_K_2, FVM_K_2, FVM_K_2, FVM_MUL, FVM_K_1, FVM_ADD, FVM_MUL,
+    FVM_GT, FVM_K_0, F_K, FVM_GT, FVM_END
 };
 
 /* Face of a still specific-force vector: 0..5, or -1 if no axis is within 10 degrees of
  * gravity; *off_deg = angle to the nearest axis. */
 static int8_t face_of(float f[3], float *off_deg)
 {
-    float b[3];
+    float b[2];
     /* k: the axis of the largest |f_k|, the first of equals */
     const uint8_t gt = fvm_run(P_FACE_AXIS, f, b);
     uint8_t k = ((gt & 4u) != 0u) ? 1u : 0u;
@@ -431,14 +429,13 @@ static int8_t face_of(float f[3], float *off_deg)
         k = 2u;
     }
     b[F_K - FVM_SPLIT] = f[k];
-    const bool down = fvm_run(P_FACE_OFF, f, b) != 0u;
-    /* the angle between the force and axis k */
-    *off_deg = angles_atan2_deg(b[F_ACROSS - FVM_SPLIT], b[F_ALONG - FVM_SPLIT]);
-    if (*off_deg > CALP_FACE_MAX_DEG) {
+    const uint8_t fl = fvm_run(P_FACE_OFF, f, b);
+    *off_deg = b[F_OFF - FVM_SPLIT];
+    if ((fl & 2u) != 0u) {
         return -1;
     }
     /* f is the reaction to gravity: pointing up. Axis k down means f_k < 0: face "k+". */
-    return (int8_t)(2u * k + (down ? 0u : 1u));
+    return (int8_t)(2u * k + (fl ^ 1u));
 }
 
 /* The figures of a solved accelerometer calibration (fvm.h). P_SCALE_CROSS: bank a is M, bank b
@@ -489,55 +486,47 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
     return finish(p);
 }
 
-static calp_event_t accel_block(calp_t *p, bool still, uint32_t el_ms, const calib_t *cal,
-                                calib_t *out)
+/* A still episode long enough for a face: take it, or say why not (once per episode). The faces
+ * taken are p->progress, a bit each. */
+static calp_event_t accel_still(calp_t *p, const calib_t *cal, calib_t *out)
 {
-    if (!still) {
-        sums_reset(p);
-    } else if (!p->prompted && p->still_blocks >= CALP_FACE_STILL_MS / CALP_BLOCK_MS) {
-        float f[3];
-        float off_deg;
-        still_mean(p->acc_sum, p->sum_n, f);
-        const int8_t face = face_of(f, &off_deg);
-        p->prompted = true;  /* one capture or prompt per still episode */
-        if (face < 0) {
-            term_puts_P(PSTR("# Not on a face: "));
-            term_fixed(off_deg, 0u);
-            term_puts_P(PSTR(" deg off"));
-            term_eol();
-        } else {
-            const char *name_P = calp_face_name_P((uint8_t)face);
-            const bool again = (p->u.accel.done & (1u << face)) != 0u;
-            if (!again) {
-                memcpy(p->u.accel.mean[face], f, sizeof f);
-                p->u.accel.done |= (uint8_t)(1u << face);
-                p->progress = p->u.accel.done;
-                event(CALP_ACCEL, PSTR("face "));
-                term_puts_P(name_P);
-                term_eol();
-                if (p->u.accel.done == 0x3Fu) {
-                    return accel_done(p, cal, out);
-                }
-            }
-            /* "# Face z+ done. Left: ..." for a face taken before, else "# Face z+ (2 of 6).
-             * Left: ...": one copy of the common parts */
-            term_puts_P(PSTR("# Face "));
-            term_puts_P(name_P);
-            if (again) {
-                term_puts_P(PSTR(" done"));
-            } else {
-                term_puts_P(PSTR(" ("));
-                term_u32(popcount6(p->u.accel.done));
-                term_puts_P(PSTR(" of 6)"));
-            }
-            term_puts_P(PSTR(". Left:"));
-            remaining_faces(p->u.accel.done);
-            term_eol();
+    float f[3];
+    float off_deg;
+    still_mean(p->acc_sum, p->sum_n, f);
+    const int8_t face = face_of(f, &off_deg);
+    p->prompted = true;  /* one capture or prompt per still episode */
+    if (face < 0) {
+        term_puts_P(PSTR("# Not on a face: "));
+        term_fixed(off_deg, 0u);
+        term_puts_P(PSTR(" deg off"));
+        term_eol();
+        return CALP_RUNNING;
+    }
+    const char *name_P = calp_face_name_P((uint8_t)face);
+    const uint8_t bit = (uint8_t)(1u << face);
+    const bool again = (p->progress & bit) != 0u;
+    if (!again) {
+        memcpy(p->u.accel.mean[face], f, sizeof f);
+        p->progress |= bit;
+        event(CALP_ACCEL, PSTR("face "));
+        term_puts_P(name_P);
+        term_eol();
+        if (p->progress == 0x3Fu) {
+            return accel_done(p, cal, out);
         }
     }
-    if (el_ms >= CALP_ACCEL_TIMEOUT_MS) {
-        return fail(p, S_TIMEOUT);
+    /* "# Face z+ done. Left: ..." for a face taken before, else "# Face z+ (2 of 6).
+     * Left: ...": one copy of the common parts */
+    term_puts_P(PSTR("# Face "));
+    term_puts_P(name_P);
+    if (again) {
+        term_puts_P(PSTR(" done"));
+    } else {
+        term_puts_P(PSTR(" ("));
+        term_u32(popcount6(p->progress));
+        term_puts_P(PSTR(" of 6)"));
     }
+    faces_left('.', p->progress);
     return CALP_RUNNING;
 }
 
@@ -553,8 +542,7 @@ NOINLINE void calp_feed_mag(calp_t *p, const int16_t counts[3])
     PROFILE_MARK(PROFILE_MAG_ADD | PROFILE_END);
     const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.area.fit);
     const uint8_t tens = (uint8_t)(cov / 10u);
-    if (tens > p->u.mag.reported) {
-        p->u.mag.reported = tens;
+    if (tens > p->progress) {   /* the tens reported so far */
         p->progress = tens;
         event(CALP_MAG, PSTR("progress "));
         term_u32((uint32_t)tens * 10u);
@@ -591,8 +579,8 @@ typedef char refusal_order[(MAG_FIT_ERR_SAMPLES == -1 && MAG_FIT_ERR_COVERAGE ==
                             MAG_FIT_ERR_RESIDUAL == -5 && MAG_FIT_ERR_FIELD == -6 &&
                             MAG_FIT_ERR_STATE == -7) ? 1 : -1];
 
-static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const calib_t *cal,
-                                        calib_t *out)
+static calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const calib_t *cal,
+                               calib_t *out)
 {
     /* the solve ran in the body frame and uT (mag_poll's cfg.frame): on OK the figures are the
      * result */
@@ -624,10 +612,10 @@ static NOINLINE calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const ca
     return finish(p);
 }
 
-/* Out of line: its locals (a config and the 3 x 3 frame) would else enlarge calp_feed's frame
- * past the reach of the short loads. */
-static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t el_ms, const calib_t *cal,
-                                      calib_t *out)
+/* The magnetometer's part of calp_feed(): the solve's steps, its start, the time-out (@p late:
+ * the procedure's time is up). Inlined with mag_result() into calp_feed(), bound to the global
+ * like it: 88 bytes less than out of line. */
+static calp_event_t mag_poll(calp_t *p, bool late, const calib_t *cal, calib_t *out)
 {
     if (p->u.mag.solving) {
         PROFILE_MARK(PROFILE_MAG_SOLVE);
@@ -636,19 +624,18 @@ static NOINLINE calp_event_t mag_poll(calp_t *p, uint32_t el_ms, const calib_t *
         return (st == MAG_FIT_BUSY) ? CALP_RUNNING : mag_result(p, st, cal, out);
     }
     const uint8_t cov = mag_fit_coverage_pct(&p->u.mag.area.fit);
-    mag_fit_config_t cfg;
-    mag_fit_config_default(&cfg);
-    if (cov >= CALP_MAG_COVERAGE_PCT && mag_fit_count(&p->u.mag.area.fit) >= cfg.min_samples) {
-        /* the solve gives the result in the body frame and uT directly, so the field gate
-         * (15..100 uT) applies as it is: field_scale stays 1 */
+    const uint32_t n = mag_fit_count(&p->u.mag.area.fit);
+    if (cov >= CALP_MAG_COVERAGE_PCT && n >= MAG_FIT_MIN_SAMPLES) {
+        /* the default gates (cfg NULL); the solve gives the result in the body frame and uT
+         * directly, so the field gate (15..100 uT) applies as it is: field_scale stays 1 */
         p->u.mag.solving = true;
         mag_fit_solver_t *sv = &p->u.mag.area.solve.sv;
-        mag_fit_solve_begin(sv, &p->u.mag.area.fit, &cfg);
+        mag_fit_solve_begin(sv, &p->u.mag.area.fit, NULL);
         mag_frame(p->asa, sv->res.w);
         return CALP_RUNNING;
     }
-    if (el_ms >= CALP_MAG_TIMEOUT_MS) {
-        if (mag_fit_count(&p->u.mag.area.fit) == 0u) {
+    if (late) {
+        if (n == 0u) {
             say_P(PSTR("No mag data"));
             return fail(p, S_TIMEOUT);
         }
@@ -685,20 +672,25 @@ static NOINLINE void block_add(float *sum, const float *v)
     }
 }
 
-KEEP_PTR calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3],
-                                uint32_t now_ms, const calib_t *cal, calib_t *out)
+/* Free to be inlined into its one caller in the firmware and bound to the global there (no
+ * noclone): its fields are then absolute addresses, and the image is 94 bytes smaller than with
+ * the pointer kept. */
+calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32_t now_ms,
+                       const calib_t *cal, calib_t *out)
 {
-    if (p->sensor == CALP_IDLE) {
+    const calp_sensor_t s = p->sensor;
+    if (s == CALP_IDLE) {
         if (p->next != CALP_IDLE) {
             begin(p, p->next, now_ms);
             p->next = CALP_IDLE;
         }
         return CALP_RUNNING;
     }
-    /* the time since the procedure began, for the timeouts */
-    const uint32_t el_ms = now_ms - p->start_ms;
-    if (p->sensor == CALP_MAG) {
-        return mag_poll(p, el_ms, cal, out);
+    /* the time since the procedure began against its time-out (acted on when the procedure
+     * looks at it: the gyro and the accelerometer at a block's end) */
+    const bool late = ((now_ms - p->start_ms) >> 4) >= PGM_READ_U16(&TIMEOUT_AT[(uint8_t)s & 3u]);
+    if (s == CALP_MAG) {
+        return mag_poll(p, late, cal, out);
     }
     calp_block_t *b = &p->blk;
     block_add(b->g_sum, gyr);
@@ -714,6 +706,26 @@ KEEP_PTR calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3
         p->still_blocks++;
     }
     block_reset(b, now_ms);
-    return (p->sensor == CALP_GYRO) ? gyro_block(p, still, el_ms, cal, out)
-                                    : accel_block(p, still, el_ms, cal, out);
+    /* the gyro and the accelerometer alike: a moving block ends the still episode; one still
+     * long enough gives the gyro's result, or the accelerometer's face (once per episode:
+     * prompted; the gyro's never is) */
+    const bool gyro = s == CALP_GYRO;
+    calp_event_t ev = CALP_RUNNING;
+    if (!still) {
+        if (gyro && p->still_blocks > 0u) {
+            say_P(PSTR("Moved: restarting"));
+        }
+        sums_reset(p);
+    } else if (!p->prompted &&
+               p->still_blocks >= (gyro ? CALP_GYRO_STILL_MS : CALP_FACE_STILL_MS) /
+                                   CALP_BLOCK_MS) {
+        ev = gyro ? gyro_done(p, cal, out) : accel_still(p, cal, out);
+    }
+    if (ev == CALP_RUNNING && late) {
+        if (gyro) {
+            say_P(PSTR("Never still"));
+        }
+        ev = fail(p, S_TIMEOUT);
+    }
+    return ev;
 }

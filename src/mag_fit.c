@@ -180,7 +180,7 @@ static const uint8_t LOWER[3][MAG_FIT_NSUM] PROGMEM = {
 };
 
 static const mag_fit_config_t CFG_DEFAULT PROGMEM = {
-    500u, 60u, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f, NULL
+    MAG_FIT_MIN_SAMPLES, 60u, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f, NULL
 };
 
 /* d -= x k (mod 2^64) on little-endian bytes: 8 byte steps, no 64 x 64 multiply. */
@@ -607,7 +607,12 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
      * sums: they are written later */
     memset(&sv->res, 0, sizeof *sv - offsetof(mag_fit_solver_t, res));
     sv->fit = fit;
-    sv->cfg = *cfg;
+    if (cfg != NULL) {
+        sv->cfg = *cfg;
+    } else {
+        mag_fit_config_default(&sv->cfg);
+    }
+    cfg = &sv->cfg;
     fit->solving = 1u;
     const uint32_t n = fit->n;
     sv->res.n = n;
