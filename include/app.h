@@ -92,6 +92,13 @@ typedef struct {
  */
 void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm);
 
+/** @brief The magnetometer's name in @boot, info and the boot screen: "ak8963" or "none"
+ *  (flash). */
+const char *app_mag_name_P(bool fitted);
+
+/** @brief The calibration status's name (cal=...): "none", "loaded" or "invalid" (flash). */
+const char *app_cal_name_P(cal_status_t cal);
+
 /** @brief Print the @boot event; @p reset_P is "power", "external", "wdt" or "brownout". */
 void app_report_boot(const app_t *app, const char *reset_P);
 

@@ -21,11 +21,19 @@ bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out);
 
 /**
  * @brief Whole-word decimal number ("-12", "3.25", "+.5"); no exponent, inf, nan, hex or junk.
- * @return false if it is not such a number or lies outside [lo, hi].
+ * @param limit the largest magnitude accepted (positive, finite)
+ * @return false if it is not such a number or lies outside [-limit, limit].
  */
-bool cmd_parse_float(const char *s, float lo, float hi, float *out);
+bool cmd_parse_float(const char *s, float limit, float *out);
 
-/** @brief True when the two NUL-terminated strings are equal; @p flash_word is in flash. */
-bool cmd_word_is(const char *word, const char *flash_word);
+/**
+ * @brief The index of @p word in a flash list of words (each NUL-terminated, the list ended by
+ * an empty word); the number of words in the list when it is none of them.
+ */
+uint8_t cmd_word_index(const char *list_P, const char *word);
+
+/** @brief The word @p n (from 0) of a flash list of NUL-terminated words; also the lists of
+ *  names the firmware prints. */
+const char *cmd_list_word_P(const char *list_P, uint8_t n);
 
 #endif /* CMD_PARSE_H */

@@ -48,33 +48,26 @@ static const char CAL_WORDS[] PROGMEM = CALW_GYRO_ACCEL "mag\0all\0abort\0show\0
 #define CAL_SHOW 5u
 #define CAL_CLEAR 6u
 
-/* gyro reset: also the command's usage; its second word is also @boot's key reset */
-static const char USAGE_GYRO[] PROGMEM = "gyro reset";
+/* gyro reset: also the command's usage; its second word is also @boot's key reset and the
+ * list of gyro's one word (ended by an empty word) */
+static const char USAGE_GYRO[] PROGMEM = "gyro reset\0";
 #define W_RESET (USAGE_GYRO + 5)
 
 static const char STREAM_USAGE[] PROGMEM = "stream angles|sensors|cal|raw|motioncal|off";
 static const char STREAM_NAMES[] PROGMEM = "off\0angles\0sensors\0cal\0raw\0motioncal\0";
 #define STREAM_COUNT 6u
 
-/* The n-th NUL-separated name of a flash list. */
-static const char *list_name_P(const char *list, uint8_t n)
-{
-    while (n > 0u) {
-        while (PGM_READ_U8(list) != 0u) {
-            list++;
-        }
-        list++;
-        n--;
-    }
-    return list;
-}
-
 /* cal=... by cal_status_t; its first word is also mag=none */
 static const char CAL_NAMES[] PROGMEM = "none\0loaded\0invalid\0";
 
-static const char *cal_name_P(cal_status_t cal)
+const char *app_cal_name_P(cal_status_t cal)
 {
-    return list_name_P(CAL_NAMES, (uint8_t)cal);
+    return cmd_list_word_P(CAL_NAMES, (uint8_t)cal);
+}
+
+const char *app_mag_name_P(bool fitted)
+{
+    return fitted ? PSTR("ak8963") : CAL_NAMES;
 }
 
 /* A flash string and the end of the line. */
@@ -84,19 +77,19 @@ static NOINLINE void line_P(const char *text_P)
     term_eol();
 }
 
-static void error_line(const char *code_P, const char *text_P)
+/* A head and a text in flash, and the end of the line. The error lines ("! <code> <text>")
+ * with a fixed text are stored whole and printed by line_P(); this joins a shared head. */
+static NOINLINE void line2_P(const char *head_P, const char *text_P)
 {
-    term_puts_P(PSTR("! "));
-    term_puts_P(code_P);
-    term_putc(' ');
+    term_puts_P(head_P);
     line_P(text_P);
 }
 
-static const char BAD_PACKET[] PROGMEM = "bad-packet";
+static const char BAD_PACKET[] PROGMEM = "! bad-packet ";
 
-static void bad_argument(const char *text_P)
+static NOINLINE void bad_argument(const char *text_P)
 {
-    error_line(PSTR("bad-argument"), text_P);
+    line2_P(PSTR("! bad-argument "), text_P);
 }
 
 static cal_status_t status_of(cal_store_status_t st, const calib_t *c)
@@ -146,11 +139,6 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     motioncal_init(&app->mc);
 }
 
-static const char *mag_name_P(const app_t *app)
-{
-    return app->mag_fitted ? PSTR("ak8963") : CAL_NAMES;
-}
-
 static void key_P(const char *key_P, const char *value_P)
 {
     term_putc(' ');
@@ -165,8 +153,8 @@ static void identity(const app_t *app, const char *event_P)
     term_puts_P(event_P);
     term_puts_P(PSTR(" fw=" FW_VERSION));
     key_P(PSTR("imu"), mpu9250_imu_name_P(app->dev->imu));
-    key_P(W_MAG, mag_name_P(app));
-    key_P(W_CAL, cal_name_P(app->cal));
+    key_P(W_MAG, app_mag_name_P(app->mag_fitted));
+    key_P(W_CAL, app_cal_name_P(app->cal));
 }
 
 void app_report_boot(const app_t *app, const char *reset_P)
@@ -176,25 +164,11 @@ void app_report_boot(const app_t *app, const char *reset_P)
     term_eol();
 }
 
-/* The index of @p word in a flash list of words (each NUL-terminated, the list ended by an
- * empty one); the number of words when it is none of them. */
-static NOINLINE uint8_t word_index(const char *list_P, const char *word)
-{
-    uint8_t i = 0u;
-    while (PGM_READ_U8(list_P) != 0u && !cmd_word_is(word, list_P)) {
-        while (PGM_READ_U8(list_P++) != 0u) {
-        }
-        i++;
-    }
-    return i;
-}
-
 /* three lines; the second is the stream usage (the same words as its bad-argument message) */
 static void cmd_help(void)
 {
     line_P(PSTR("# help info rate decl gyro reset"));
-    term_puts_P(PSTR("# "));
-    line_P(STREAM_USAGE);
+    line2_P(PSTR("# "), STREAM_USAGE);
     line_P(PSTR("# cal gyro|accel|mag|all|abort|show|clear"));
 }
 
@@ -203,7 +177,7 @@ static void cmd_info(const app_t *app)
     identity(app, PSTR("= info"));
     term_puts_P(PSTR(" decl="));
     term_fixed(app->calib.decl_deg, 2u);
-    key_P(W_STREAM, list_name_P(STREAM_NAMES, (uint8_t)app->stream));
+    key_P(W_STREAM, cmd_list_word_P(STREAM_NAMES, (uint8_t)app->stream));
     term_puts_P(PSTR(" rate="));
     term_u32(app->rate_hz);
     term_eol();
@@ -213,11 +187,11 @@ static void cmd_info(const app_t *app)
 static bool missing(const app_t *app, bool mag)
 {
     if (app->dev->imu == IMU_NONE) {
-        error_line(PSTR("no-imu"), PSTR("no IMU"));
+        line_P(PSTR("! no-imu no IMU"));
         return true;
     }
     if (mag && !app->mag_fitted) {
-        error_line(PSTR("no-mag"), PSTR("no magnetometer"));
+        line_P(PSTR("! no-mag no magnetometer"));
         return true;
     }
     return false;
@@ -227,14 +201,13 @@ static bool missing(const app_t *app, bool mag)
  * prints the command's usage). */
 static bool cmd_stream(app_t *app, char **argv)
 {
-    const uint8_t i = word_index(STREAM_NAMES, argv[1]);
+    const uint8_t i = cmd_word_index(STREAM_NAMES, argv[1]);
     if (i >= STREAM_COUNT) {
         return false;
     }
     if (i == (uint8_t)STREAM_OFF || !missing(app, false)) {
         app->stream = (stream_t)i;
-        term_puts_P(PSTR("= stream "));
-        line_P(list_name_P(STREAM_NAMES, i));
+        line2_P(PSTR("= stream "), cmd_list_word_P(STREAM_NAMES, i));
     }
     return true;
 }
@@ -256,7 +229,7 @@ static bool cmd_rate(app_t *app, char **argv)
 static bool busy(app_t *app)
 {
     if (calp_is_running(&app->calp)) {
-        error_line(PSTR("busy"), PSTR("calibrating (cal abort stops it)"));
+        line_P(PSTR("! busy calibrating (cal abort stops it)"));
         return true;
     }
     return false;
@@ -366,8 +339,7 @@ static NOINLINE void show(const calib_t *c, uint8_t step)
 
 static void cmd_cal_show(const app_t *app)
 {
-    term_puts_P(PSTR("= cal status="));
-    line_P(cal_name_P(app->cal));
+    line2_P(PSTR("= cal status="), app_cal_name_P(app->cal));
     show(&app->calib, 0u);
 }
 
@@ -376,12 +348,12 @@ static void cmd_cal_show(const app_t *app)
 static void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
 {
     static const char WHICH[] PROGMEM = "offset\0row1\0row2\0row3\0";
-    const uint8_t which = word_index(WHICH, argv[3]);
+    const uint8_t which = cmd_word_index(WHICH, argv[3]);
     /* offset, then the rows: 12 floats one after the other */
     float *dst = (float *)(void *)next + CF(mag_offset_ut) + 3u * which;
     bool ok = which < 4u;
     for (uint8_t i = 0u; ok && i < 3u; i++) {
-        ok = cmd_parse_float(argv[4u + i], -1000.0f, 1000.0f, &dst[i]);
+        ok = cmd_parse_float(argv[4u + i], 1000.0f, &dst[i]);
     }
     if (!ok) {
         bad_argument(PSTR("offset|row1|row2|row3 a b c"));
@@ -389,16 +361,17 @@ static void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
     }
     if (save_mag(app, next)) {
         term_puts_P(PSTR("= cal mag "));
-        term_puts_P(list_name_P(WHICH, which));
+        term_puts_P(cmd_list_word_P(WHICH, which));
         term_putc(' ');
         floats(dst, 3u, 4u);
         term_eol();
     }
 }
 
-static void cmd_cal(app_t *app, uint8_t argc, char **argv)
+/* false for words that are no cal command (after the busy check: `! busy` first) */
+static bool cmd_cal(app_t *app, uint8_t argc, char **argv)
 {
-    const uint8_t w = (argc >= 2u) ? word_index(CAL_WORDS, argv[1]) : 0xFFu;
+    const uint8_t w = (argc >= 2u) ? cmd_word_index(CAL_WORDS, argv[1]) : 0xFFu;
     /* a second word alone: the word; "mag set a b c d": 2; else none */
     const uint8_t what = (argc == 2u) ? w : 0xFFu;
     if (what == CAL_ABORT) {
@@ -407,39 +380,40 @@ static void cmd_cal(app_t *app, uint8_t argc, char **argv)
         } else {
             calp_abort(&app->calp);
         }
-        return;
+        return true;
     }
     /* the busy check for the rest, and the copy that mag set and clear change (harmless for
      * the others: a procedure starts over in the work area) */
     calib_t *next = draft(app);
     if (next == 0) {
-        return;
+        return true;
     }
     if (what <= CAL_ALL) {
         if (!missing(app, what >= 2u)) {
             calp_start(&app->calp, (calp_sensor_t)(what + 1u), what == CAL_ALL, app->dev->asa,
                        app->last_ms);
         }
-    } else if (argc == 7u && w == 2u && cmd_word_is(argv[2], PSTR("set"))) {
+    } else if (argc == 7u && w == 2u && cmd_word_index(PSTR("set\0"), argv[2]) == 0u) {
         cmd_cal_mag_set(app, next, argv);
     } else if (what == CAL_SHOW) {
         cmd_cal_show(app);
     } else if (what == CAL_CLEAR) {
-        const float decl = next->decl_deg;  /* the declination is a setting, not a calibration */
         calib_identity(next);
-        next->decl_deg = decl;
+        /* the declination is a setting, not a calibration: the one in force stays */
+        next->decl_deg = app->calib.decl_deg;
         if (save(app, next, CAL_NONE)) {
             line_P(PSTR("= cal cleared"));
         }
     } else {
-        bad_argument(PSTR("see help"));
+        return false;
     }
+    return true;
 }
 
 static bool cmd_decl(app_t *app, char **argv)
 {
     float deg;   /* (set when the parse succeeds) */
-    if (!cmd_parse_float(argv[1], -180.0f, 180.0f, &deg)) {
+    if (!cmd_parse_float(argv[1], 180.0f, &deg)) {
         return false;
     }
     calib_t *next = draft(app);
@@ -457,7 +431,7 @@ static bool cmd_decl(app_t *app, char **argv)
  * can be repeated without a reset of the board). Beyond PROTOCOL.md's required set. */
 static bool cmd_gyro(app_t *app, char **argv)
 {
-    if (!cmd_word_is(argv[1], W_RESET)) {
+    if (cmd_word_index(W_RESET, argv[1]) != 0u) {
         return false;
     }
     if (!missing(app, false)) {
@@ -471,8 +445,9 @@ static bool cmd_gyro(app_t *app, char **argv)
 static const uint8_t COMMAND_ARGC[COMMAND_COUNT] PROGMEM = { 0u, 1u, 2u, 2u, 2u, 2u, 0u };
 static const char USAGE_RATE[] PROGMEM = "rate 1..100";
 static const char USAGE_DECL[] PROGMEM = "decl -180..180";
+static const char USAGE_CAL[] PROGMEM = "see help";
 static const char *const COMMAND_USAGE[COMMAND_COUNT] PROGMEM = {
-    0, W_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, USAGE_GYRO, 0
+    0, W_INFO, STREAM_USAGE, USAGE_RATE, USAGE_DECL, USAGE_GYRO, USAGE_CAL
 };
 
 NOINLINE void app_run_line(app_t *app, char *line)
@@ -486,9 +461,9 @@ NOINLINE void app_run_line(app_t *app, char *line)
         bad_argument(PSTR("too many words"));
         return;
     }
-    const uint8_t cmd = word_index(COMMANDS, argv[0]);
+    const uint8_t cmd = cmd_word_index(COMMANDS, argv[0]);
     if (cmd >= COMMAND_COUNT) {
-        error_line(PSTR("unknown-command"), PSTR("type 'help' for the list"));
+        line_P(PSTR("! unknown-command type 'help' for the list"));
         return;
     }
     const uint8_t want = PGM_READ_U8(&COMMAND_ARGC[cmd]);
@@ -514,7 +489,7 @@ NOINLINE void app_run_line(app_t *app, char *line)
             ok = cmd_gyro(app, argv);
             break;
         default:
-            cmd_cal(app, argc, argv);
+            ok = cmd_cal(app, argc, argv);
             break;
         }
     }
@@ -530,7 +505,7 @@ static void feed_line(app_t *app, uint8_t byte)
         app_run_line(app, app->line.buf);
         break;
     case LINE_TOO_LONG:
-        error_line(PSTR("line-too-long"), PSTR("max 63 characters: ignored"));
+        line_P(PSTR("! line-too-long max 63 characters: ignored"));
         break;
     default:
         break;
@@ -613,7 +588,7 @@ void app_feed_byte(app_t *app, uint8_t byte)
     } else if (ev == MOTIONCAL_GOOD) {
         motioncal_apply(app);
     } else if (ev == MOTIONCAL_BAD) {
-        error_line(BAD_PACKET, PSTR("bad CRC: ignored"));
+        line2_P(BAD_PACKET, PSTR("bad CRC: ignored"));
     }
 }
 
@@ -668,7 +643,9 @@ static void window_take(app_t *app)
 }
 
 typedef char accel_gyro_layout_check[(offsetof(app_t, gyro_dps) ==
-                                      offsetof(app_t, accel_mps2) + 3u * sizeof(float)) ? 1 : -1];
+                                      offsetof(app_t, accel_mps2) + 3u * sizeof(float) &&
+                                      offsetof(app_t, mag_ut) ==
+                                      offsetof(app_t, gyro_dps) + 3u * sizeof(float)) ? 1 : -1];
 
 /* The rest of the window's work, later in the main loop (app_tick), where the stack is
  * shallow: calibration, the gyro-only angles, the correction (fusion_correct() needs about
@@ -853,7 +830,7 @@ static NOINLINE void record_nine(const app_t *app, stream_t stream)
         if (i == 3u) {
             src = app->raw.gyro;
         }
-        field(mc ? 0 : list_name_P(LABELS_9, i), i == 0u);
+        field(mc ? 0 : cmd_list_word_P(LABELS_9, i), i == 0u);
         if (stream == STREAM_CAL) {
             term_fixed(app->rec[i], (i < 3u) ? 3u : 2u);
         } else {
@@ -864,10 +841,11 @@ static NOINLINE void record_nine(const app_t *app, stream_t stream)
     term_eol();
 }
 
-/* The labels of both angle records; sensors takes entries 0..5, angles 6..9. */
+/* The labels of both angle records: sensors takes them all, angles entries 2..5 without their
+ * 4-letter sensor prefix (roll, pitch, yaw, heading). */
+#define ANGLE_PREFIX 4u
 static const char ANGLE_LABELS[] PROGMEM =
-    "acc_roll\0acc_pitch\0gyr_roll\0gyr_pitch\0gyr_yaw\0mag_heading\0"
-    "roll\0pitch\0yaw\0heading\0";
+    "acc_roll\0acc_pitch\0gyr_roll\0gyr_pitch\0gyr_yaw\0mag_heading\0";
 
 void app_fused_euler(const app_t *app, float e_deg[3])
 {
@@ -933,9 +911,9 @@ static NOINLINE void record_angles(const app_t *app, bool sensors)
         app_fused_euler(app, &v[2]);
     }
     const uint8_t first = sensors ? 0u : 2u;
-    const uint8_t label = sensors ? 0u : 4u;   /* ANGLE_LABELS: angles from entry 6 */
+    const uint8_t skip = sensors ? 0u : ANGLE_PREFIX;
     for (uint8_t i = first; i < 6u; i++) {
-        field(list_name_P(ANGLE_LABELS, (uint8_t)(i + label)), i == first);
+        field(cmd_list_word_P(ANGLE_LABELS, i) + skip, i == first);
         term_fixed(v[i], 2u);
     }
     term_eol();
@@ -964,7 +942,7 @@ void app_tick(app_t *app, uint32_t now_ms)
         PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
     }
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
-        error_line(BAD_PACKET, PSTR("packet cut short: ignored"));
+        line2_P(BAD_PACKET, PSTR("packet cut short: ignored"));
     }
     /* no record until every fitted sensor has spoken: never a made-up zero field */
     if (app->stream == STREAM_OFF || !app->have_sample || (app->mag_fitted && !app->have_mag)) {
@@ -981,12 +959,15 @@ void app_tick(app_t *app, uint32_t now_ms)
         next = now_ms + period;  /* fell behind: restart the schedule */
     }
     app->next_record_ms = next;
-    /* the sums since the last record become its means (or the last sample, if none came) */
+    /* the sums since the last record become its means (or the last values, if none came:
+     * accel_mps2, gyro_dps and mag_ut are one run, as rec[] is); pointer walks (see rec_add) */
+    float *r = app->rec;
+    const float *last = app->accel_mps2;
     for (uint8_t i = 0u; i < 9u; i++) {
         const uint16_t n = (i < 6u) ? app->rec_n : app->rec_mag_n;
-        const float last = (i < 3u) ? app->accel_mps2[i] :
-                           (i < 6u) ? app->gyro_dps[i - 3u] : app->mag_ut[i - 6u];
-        app->rec[i] = (n > 0u) ? app->rec[i] / (float)n : last;
+        *r = (n > 0u) ? *r / (float)n : *last;
+        r++;
+        last++;
     }
     PROFILE_MARK(PROFILE_RECORD);
     switch (app->stream) {

@@ -5,6 +5,7 @@
  */
 #include "cmd_parse.h"
 #include "pgm.h"
+#include "status.h"
 
 uint8_t cmd_split(char *line, char *words[CMD_MAX_WORDS])
 {
@@ -63,7 +64,7 @@ bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out)
     return true;
 }
 
-bool cmd_parse_float(const char *s, float lo, float hi, float *out)
+bool cmd_parse_float(const char *s, float limit, float *out)
 {
     /* sign, digits, optional point and digits: at most 9 significant digits are kept, so the
      * mantissa fits an int32 and the value is one multiplication by a power of ten */
@@ -104,26 +105,51 @@ bool cmd_parse_float(const char *s, float lo, float hi, float *out)
     for (uint8_t n = (uint8_t)((exp10 > 0) ? exp10 : -exp10); n != 0u; n--) {
         v *= step;
     }
-    if (neg) {
-        v = -v;
-    }
-    if (!(v >= lo && v <= hi)) {
+    /* |v| <= limit, on the bits: v is not negative yet and never NaN (an overflow is infinity,
+     * above every finite limit), and non-negative floats order as their bits do */
+    union {
+        float f;
+        uint32_t u;
+    } b, lim;
+    b.f = v;
+    lim.f = limit;
+    if (b.u > lim.u) {
         return false;
     }
-    *out = v;
+    *out = neg ? -v : v;
     return true;
 }
 
-bool cmd_word_is(const char *word, const char *flash_word)
+uint8_t cmd_word_index(const char *list_P, const char *word)
 {
-    for (;;) {
-        const char c = (char)PGM_READ_U8(flash_word++);
-        if (c != *word) {
-            return false;
+    uint8_t i = 0u;
+    while (PGM_READ_U8(list_P) != 0u) {
+        /* compare up to the first difference; both at their end: this is the word */
+        const char *w = word;
+        char c;
+        while ((c = (char)PGM_READ_U8(list_P++)) == *w && c != '\0') {
+            w++;
         }
-        if (c == '\0') {
-            return true;
+        if (c == *w) {
+            return i;
         }
-        word++;
+        /* else on to the next word of the list */
+        while (c != '\0') {
+            c = (char)PGM_READ_U8(list_P++);
+        }
+        i++;
     }
+    return i;
+}
+
+const char *cmd_list_word_P(const char *list_P, uint8_t n)
+{
+    while (n > 0u) {
+        while (PGM_READ_U8(list_P) != 0u) {
+            list_P++;
+        }
+        list_P++;
+        n--;
+    }
+    return list_P;
 }

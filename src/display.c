@@ -7,6 +7,7 @@
 
 #include <stddef.h>
 
+#include "cmd_parse.h"
 #include "pgm.h"
 #include "profile.h"
 #include "ssd1306.h"
@@ -71,41 +72,26 @@ void display_init(display_t *d, const i2c_bus_t *bus)
     d->present = (ssd1306_init(bus) == STATUS_OK);
 }
 
+/* The boot screen's values (IMU, MAG, CAL), chosen once for its eight pages */
 typedef struct {
-    const mpu9250_t *imu;
-    cal_status_t cal;
+    const char *value_P[3];
+    bool no_imu;
 } boot_info_t;
-
-/* The n-th of a flash list of NUL-terminated strings. */
-static const char *nth_P(const char *list, uint8_t n)
-{
-    while (n != 0u) {
-        if (PGM_READ_U8(list++) == 0u) {
-            n--;
-        }
-    }
-    return list;
-}
 
 static void scene_boot(gfx_page_t *pg, const void *arg)
 {
     const boot_info_t *info = (const boot_info_t *)arg;
-    const mpu9250_t *imu = info->imu;
     /* the labels are 3 characters and a space: every value starts at column 24 */
     static const char LABELS[] PROGMEM = "IMU\0MAG\0CAL";
-    static const char CAL_TEXT[] PROGMEM = "none\0loaded\0invalid";
     compass_text_P(pg, 0u, 0u, PSTR("marg-firmware"));
     compass_text_P(pg, 86u, 0u, PSTR(FW_VERSION));
     gfx_hline(pg, 0, 10, GFX_WIDTH, true);
     for (uint8_t i = 0u; i < 3u; i++) {
         const uint8_t y = (uint8_t)(16u + 12u * i);
-        const char *value = (i == 0u) ? mpu9250_imu_name_P(imu->imu)
-                            : (i == 1u) ? (imu->has_mag ? PSTR("ak8963") : CAL_TEXT)
-                                        : nth_P(CAL_TEXT, (uint8_t)info->cal);
         compass_text_P(pg, 0u, y, &LABELS[4u * i]);
-        compass_text_P(pg, 4u * GFX_FONT_ADVANCE, y, value);
+        compass_text_P(pg, 4u * GFX_FONT_ADVANCE, y, info->value_P[i]);
     }
-    if (imu->imu == IMU_NONE) {
+    if (info->no_imu) {
         compass_text_P(pg, 0u, 54u, PSTR("check wiring"));
     }
 }
@@ -116,8 +102,8 @@ static void scene_cal(gfx_page_t *pg, const void *arg)
     static const char TITLE[] PROGMEM = "CAL GYRO\0CAL ACCEL\0CAL MAG";
     static const char HINT[] PROGMEM = "keep still\0each face still\0tumble";
     const uint8_t s = (uint8_t)((uint8_t)(p->sensor - 1u) % 3u);
-    compass_text_P(pg, 0u, 0u, nth_P(TITLE, s));
-    compass_text_P(pg, 0u, 20u, nth_P(HINT, s));
+    compass_text_P(pg, 0u, 0u, cmd_list_word_P(TITLE, s));
+    compass_text_P(pg, 0u, 20u, cmd_list_word_P(HINT, s));
     if (p->sensor == CALP_ACCEL) {
         /* "left" and the faces still to take, each after a space */
         uint8_t x = 4u * GFX_FONT_ADVANCE;
@@ -152,6 +138,8 @@ NOINLINE void display_show_compass(display_t *d, const compass_view_t *view)
 
 NOINLINE void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal)
 {
-    const boot_info_t info = { imu, cal };
+    const boot_info_t info = { { mpu9250_imu_name_P(imu->imu), app_mag_name_P(imu->has_mag),
+                                 app_cal_name_P(cal) },
+                               imu->imu == IMU_NONE };
     display_draw(d, scene_boot, &info, false);
 }

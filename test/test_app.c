@@ -521,17 +521,17 @@ static void test_cmd_parse_numbers_strictly(void)
 {
     float v = 0.0f;
     int32_t n = 0;
-    CHECK(cmd_parse_float("12.5", -100.0f, 100.0f, &v) && v == 12.5f);
-    CHECK(cmd_parse_float("-.5", -100.0f, 100.0f, &v) && v == -0.5f);
-    CHECK(!cmd_parse_float("1e1", -100.0f, 100.0f, &v));   /* no exponents */
-    CHECK(!cmd_parse_float("1.2.3", -100.0f, 100.0f, &v));
-    CHECK(cmd_parse_float("0.000001", -1.0f, 1.0f, &v) && v > 0.0f && v < 2e-6f);
-    CHECK(!cmd_parse_float("-", -100.0f, 100.0f, &v));
-    CHECK(!cmd_parse_float(".", -100.0f, 100.0f, &v));
-    CHECK(!cmd_parse_float("1x", -100.0f, 100.0f, &v));
-    CHECK(!cmd_parse_float("", -100.0f, 100.0f, &v));
-    CHECK(cmd_parse_float("0.0000000000000000000000000000001", -1.0f, 1.0f, &v));
-    CHECK(cmd_parse_float("123456789012345678901234567890", 0.0f, 1e30f, &v) && v > 1e29f);
+    CHECK(cmd_parse_float("12.5", 100.0f, &v) && v == 12.5f);
+    CHECK(cmd_parse_float("-.5", 100.0f, &v) && v == -0.5f);
+    CHECK(!cmd_parse_float("1e1", 100.0f, &v));   /* no exponents */
+    CHECK(!cmd_parse_float("1.2.3", 100.0f, &v));
+    CHECK(cmd_parse_float("0.000001", 1.0f, &v) && v > 0.0f && v < 2e-6f);
+    CHECK(!cmd_parse_float("-", 100.0f, &v));
+    CHECK(!cmd_parse_float(".", 100.0f, &v));
+    CHECK(!cmd_parse_float("1x", 100.0f, &v));
+    CHECK(!cmd_parse_float("", 100.0f, &v));
+    CHECK(cmd_parse_float("0.0000000000000000000000000000001", 1.0f, &v));
+    CHECK(cmd_parse_float("123456789012345678901234567890", 1e30f, &v) && v > 1e29f);
     CHECK(cmd_parse_i32("100", 1, 100, &n) && n == 100);
     CHECK(!cmd_parse_i32("99999999999", 1, 100, &n));
     CHECK(!cmd_parse_i32("+", 1, 100, &n));
