@@ -8,7 +8,7 @@
 #include "pgm.h"
 #include "status.h"
 
-void calib_identity(calib_t *c)
+NOINLINE void calib_identity(calib_t *c)
 {
     memset(c, 0, sizeof *c);  /* 0.0f is all-zero bits in IEEE-754 */
     for (uint8_t i = 0u; i < 3u; i++) {
