@@ -305,32 +305,40 @@ static void test_yaw_bias_settles(void)
     CHECK(worst < 0.2);
 }
 
+/* Shake the still board q at 5 Hz with 0.5 g along u (earth frame, unit) for three times the
+ * recovery time (shaking is no evidence against the estimate, so the filter must not start
+ * trusting the accelerometer again however long it lasts). Returns the worst fused tilt error;
+ * *worst_acc (if not NULL) gets the worst of the accelerometer alone. */
+static double shake(fusion_t *f, quat_t q, const double u[3], double *worst_acc)
+{
+    double worst = 0.0;
+    for (long i = 0; i < (long)(3.0 * RECOVERY_S * RATE_HZ); i++) {
+        double amp = 0.5 * G * sin(2.0 * M_PI * 5.0 * (double)i / RATE_HZ);
+        double a[3] = { amp * u[0], amp * u[1], amp * u[2] };
+        float g[3], acc[3], m[3];
+        sensors(q, k_zero, a, k_zero, g, acc, m);
+        fusion_update(f, g, acc, m, (float)(1.0 / RATE_HZ));
+        double e = tilt_err_deg(est_q(f), q);
+        worst = e > worst ? e : worst;
+        if (worst_acc != NULL) {
+            float r, p;
+            angles_accel_roll_pitch(acc, &r, &p);
+            double ea = tilt_err_deg(q_euler(r, p, 40), q);
+            *worst_acc = ea > *worst_acc ? ea : *worst_acc;
+        }
+    }
+    return worst;
+}
+
 static void test_shaking(void)
 {
     fusion_t f;
     fusion_init(&f);
     quat_t q = q_euler(15, -20, 40);
     (void)run_still(&f, q, 3.0, k_zero);
-    double worst = 0.0;
+    static const double u[3] = { 0.6, 0.48, 0.64 };   /* shaking direction, earth frame */
     double worst_acc = 0.0;
-    const double u[3] = { 0.6, 0.48, 0.64 };   /* shaking direction, earth frame, unit */
-    /* three times the recovery time: shaking is no evidence against the estimate, so the
-     * filter must not start trusting the accelerometer again however long it lasts */
-    for (long i = 0; i < (long)(3.0 * RECOVERY_S * RATE_HZ); i++) {
-        double t = (double)i / RATE_HZ;
-        double amp = 0.5 * G * sin(2.0 * M_PI * 5.0 * t);
-        double a[3] = { amp * u[0], amp * u[1], amp * u[2] };
-        float g[3], acc[3], m[3];
-        sensors(q, k_zero, a, k_zero, g, acc, m);
-        fusion_update(&f, g, acc, m, (float)(1.0 / RATE_HZ));
-        double e = tilt_err_deg(est_q(&f), q);
-        worst = e > worst ? e : worst;
-        float r, p;
-        angles_accel_roll_pitch(acc, &r, &p);
-        quat_t qa = q_euler(r, p, 40);
-        double ea = tilt_err_deg(qa, q);
-        worst_acc = ea > worst_acc ? ea : worst_acc;
-    }
+    const double worst = shake(&f, q, u, &worst_acc);
     printf("# shaking 5 Hz, 0.5 g, %.0f s: max tilt error %.3f deg (accel-only %.1f deg)\n",
            3.0 * RECOVERY_S, worst, worst_acc);
     CHECK(worst <= 2.0);
@@ -351,16 +359,7 @@ static void test_shaking_near_g(void)
     static const double x_body[3] = { 1.0, 0.0, 0.0 };
     double u[3];   /* body x in the earth frame: R x = (q* (x) x (x) q)^-1, to_body of q* */
     to_body(qconj(q), x_body, u);
-    double worst = 0.0;
-    for (long i = 0; i < (long)(3.0 * RECOVERY_S * RATE_HZ); i++) {
-        double amp = 0.5 * G * sin(2.0 * M_PI * 5.0 * (double)i / RATE_HZ);
-        double a[3] = { amp * u[0], amp * u[1], amp * u[2] };
-        float g[3], acc[3], m[3];
-        sensors(q, k_zero, a, k_zero, g, acc, m);
-        fusion_update(&f, g, acc, m, (float)(1.0 / RATE_HZ));
-        double e = tilt_err_deg(est_q(&f), q);
-        worst = e > worst ? e : worst;
-    }
+    const double worst = shake(&f, q, u, NULL);
     printf("# shaking along body x, 5 Hz, 0.5 g, pitch -15, %.0f s: max tilt error %.3f deg\n",
            3.0 * RECOVERY_S, worst);
     CHECK(worst <= 0.3);
