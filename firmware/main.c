@@ -197,7 +197,7 @@ static void reader_step(reader_t *r, uint32_t now_ms)
             r->started_ms = now;   /* for the transfer reader_done() may start */
             reader_done(r, now_ms);
         } else if ((uint16_t)(now - r->started_ms) > BOARD_READ_LIMIT_MS) {
-            /* bounded: aborts and resets the TWI on time-out (counted in twi_error_count) */
+            /* bounded: aborts and resets the TWI on time-out */
             const status_t st = twi_wait();
             (void)st;
             r->phase = RD_IDLE;

@@ -91,7 +91,6 @@ typedef struct {
     uint8_t idx;       /**< bytes done in the current phase (write, then read) */
     uint8_t phase;     /**< TWI_PH_*; TWI_PH_IDLE = not busy */
     status_t result;
-    uint16_t errors;
 } twi_state_t;
 
 static volatile twi_state_t s_twi;
@@ -110,12 +109,6 @@ static inline __attribute__((always_inline)) void twi_finish(twi_state_t *t, sta
 {
     t->result = result;
     t->phase = TWI_PH_IDLE;
-    if (result != STATUS_OK) {
-        const uint16_t n = (uint16_t)(t->errors + 1u);
-        if (n != 0u) {   /* saturates at UINT16_MAX */
-            t->errors = n;
-        }
-    }
 }
 
 /** TWI pins as plain inputs without pull-ups: they pull to 5 V, the bus is pulled up to 3.3 V
@@ -279,15 +272,6 @@ status_t twi_recover(void)
     const bool sda_high = (PINC & _BV(TWI_SDA_BIT)) != 0u;
     twi_init();
     return sda_high ? STATUS_OK : STATUS_BUS;
-}
-
-uint16_t twi_error_count(void)
-{
-    uint16_t n = 0u;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        n = s_twi.errors;
-    }
-    return n;
 }
 
 /*

@@ -52,7 +52,4 @@ status_t twi_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wle
  */
 status_t twi_recover(void) WARN_UNUSED;
 
-/** @brief Number of transfers that ended in error since boot (diagnostics). */
-uint16_t twi_error_count(void);
-
 #endif /* TWI_H */

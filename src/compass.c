@@ -73,11 +73,15 @@ static NOINLINE char *digits_before(char *p, uint16_t m, uint8_t min_digits)
     return p;
 }
 
+/* The page of row y, and how many pages after it a line of text from row y reaches. */
+#define PAGE_OF(y) ((uint8_t)((y) / GFX_PAGE_ROWS))
+#define ROW_PAGES(y) ((uint8_t)(PAGE_OF((y) + GFX_FONT_H - 1) - PAGE_OF(y)))
+
 /* "<label>" at the panel's left edge and v / 10 as "-12.3" plus a degree sign, right-aligned
  * on the screen edge so the decimal points of roll and pitch line up. The magnitude is taken
  * in uint16_t so that INT16_MIN prints too, and the sign is tested on v itself so that -0.5
  * keeps its minus (v / 10 alone would lose it). */
-static void angle_line(gfx_page_t *pg, int16_t y, const char *label_P, int16_t v)
+static void angle_line(gfx_page_t *pg, uint8_t y, const char *label_P, int16_t v)
 {
     char buf[9];            /* "-3276.8" GFX_STR_DEGREE and the NUL */
     char *const end = &buf[sizeof buf - 1u];
@@ -91,7 +95,7 @@ static void angle_line(gfx_page_t *pg, int16_t y, const char *label_P, int16_t v
     if (v < 0) {
         *--p = '-';
     }
-    compass_text_P(pg, COMPASS_PANEL_X, (uint8_t)y, label_P);
+    compass_text_P(pg, COMPASS_PANEL_X, y, label_P);
     gfx_text(pg, (int16_t)(GFX_WIDTH - GFX_FONT_ADVANCE * (end - p)), y, p, 1u);
 }
 
@@ -176,6 +180,13 @@ void compass_scene(gfx_page_t *pg, const compass_view_t *v)
         compass_text_P(pg, COMPASS_DEG_X, COMPASS_HDG_Y, PSTR(GFX_STR_DEGREE));
     }
     gfx_text_draw(pg, COMPASS_PANEL_X, COMPASS_HDG_Y, hdg, mode);
-    angle_line(pg, COMPASS_ROLL_Y, PSTR("R"), v->roll_d10);
-    angle_line(pg, COMPASS_PITCH_Y, PSTR("P"), v->pitch_d10);
+    /* roll and pitch only on the pages their rows lie on: the digits cost more than drawing
+     * them does (a page off a text's rows draws nothing of it) */
+    const uint8_t page = pg->page;
+    if ((uint8_t)(page - PAGE_OF(COMPASS_ROLL_Y)) <= ROW_PAGES(COMPASS_ROLL_Y)) {
+        angle_line(pg, COMPASS_ROLL_Y, PSTR("R"), v->roll_d10);
+    }
+    if ((uint8_t)(page - PAGE_OF(COMPASS_PITCH_Y)) <= ROW_PAGES(COMPASS_PITCH_Y)) {
+        angle_line(pg, COMPASS_PITCH_Y, PSTR("P"), v->pitch_d10);
+    }
 }

@@ -45,24 +45,22 @@ static bool coords_ok(int16_t a, int16_t b, int16_t c, int16_t d)
              (uint16_t)((uint16_t)c + off) | (uint16_t)((uint16_t)d + off)) & 0xC000u) == 0u;
 }
 
-/* The rows y .. y + h - 1 that lie on this page (and on the screen) as a page byte mask. Every
- * sum stays inside int16_t: y is compared with the page before h is added to anything. */
+/* The rows y .. y + h - 1 that lie on this page (and on the screen) as a page byte mask, one
+ * page row at a time: row top + i lies in them when top + i - y, taken in uint16_t, is below h
+ * (the difference is exact there: y >= -32768 and top + i <= 63; rows above y wrap to 32769
+ * and more, above any h). */
 static uint8_t row_mask(const gfx_page_t *pg, int16_t y, int16_t h)
 {
-    const int16_t top = page_top(pg);
-    if (pg->page >= GFX_PAGES || h <= 0 || y >= top + GFX_PAGE_ROWS || y <= top - h) {
-        return 0u;
+    uint8_t m = 0u;
+    if (pg->page < GFX_PAGES && h > 0) {
+        uint16_t d = (uint16_t)((uint16_t)page_top(pg) - (uint16_t)y);
+        for (uint8_t bit = 1u; bit != 0u; bit = (uint8_t)(bit << 1), d++) {
+            if (d < (uint16_t)h) {
+                m |= bit;
+            }
+        }
     }
-    int16_t r0 = (int16_t)(y - top);        /* -h < r0 < 8 */
-    if (r0 < 0) {
-        h = (int16_t)(h + r0);
-        r0 = 0;
-    }
-    uint8_t m = 0xFFu;
-    if (h < GFX_PAGE_ROWS - r0) {
-        m = (uint8_t)~(uint8_t)(m << (uint8_t)h);
-    }
-    return (uint8_t)(m << (uint8_t)r0);
+    return m;
 }
 
 /* The one routine that writes the page: one row mask applied to w columns from x,

@@ -41,47 +41,51 @@ static int8_t identify(const i2c_bus_t *bus)
     if (st != STATUS_OK) {
         return st;
     }
-    return (who == MPU9250_WHO_MPU9250)   ? (int8_t)IMU_MPU9250
-           : (who == MPU9250_WHO_MPU9255) ? (int8_t)IMU_MPU9255
-           : (who == MPU9250_WHO_MPU6500) ? (int8_t)IMU_MPU6500
-                                          : (int8_t)STATUS_ID;
-}
-
-/* Marks a register in the lists below whose value is vals[] of write_list(), not the byte
- * that follows it (the registers are all below 0x80). */
-#define FROM_VALS 0x80u
-enum { V_CONFIG, V_SMPLRT, V_GYRO, V_ACCEL, V_ACCEL2, V_CONFIG_FIFO, V_USER_CTRL, V_COUNT };
-
-/* Register writes to one chip, in order, from a flash list of register and value pairs; the
- * AK8963 needs its mode-change wait after each (AK8963 6.3), even after a failed write. */
-static status_t write_list(const i2c_bus_t *bus, uint8_t addr, const uint8_t *list, uint8_t n,
-                           const uint8_t *vals)
-{
-    for (; n != 0u; n--) {
-        uint8_t reg = PGM_READ_U8(list++);
-        uint8_t value = PGM_READ_U8(list++);
-        if ((reg & FROM_VALS) != 0u) {
-            reg &= (uint8_t)~FROM_VALS;
-            value = vals[value];
-        }
-        const status_t st = i2c_reg_write(bus, addr, reg, value);
-        if (addr == AK8963_ADDR) {
-            bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
-        }
-        if (st != STATUS_OK) {
-            return st;
+    /* the answers of our parts, in the order of imu_kind_t from IMU_MPU9250 on */
+    static const uint8_t WHO[] PROGMEM = {
+        MPU9250_WHO_MPU9250, MPU9250_WHO_MPU9255, MPU9250_WHO_MPU6500,
+    };
+    for (uint8_t k = 0u; k < sizeof WHO; k++) {
+        if (PGM_READ_U8(&WHO[k]) == who) {
+            return (int8_t)(IMU_MPU9250 + k);
         }
     }
-    return STATUS_OK;
+    return STATUS_ID;
 }
 
-/* RM 4.30: a known state after an MCU-only reset. */
-static const uint8_t RESET[] PROGMEM = {
-    MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_H_RESET,
-};
+/*
+ * The whole set-up as one script in flash, run by one loop: pairs of bytes, (register, value)
+ * for a write to the MPU, or an operation (OP_*, above every register) and its argument. A
+ * register marked FROM_VALS takes its value from vals[] (the config's, computed in
+ * mpu9250_init()), the byte that follows being the index. One loop instead of a call per list:
+ * each step of the set-up is two bytes of flash, not an inlined call.
+ */
+#define FROM_VALS 0x80u   /* the MPU's registers are all below 0x80 (the highest is 0x75) */
+enum { V_CONFIG, V_SMPLRT, V_GYRO, V_ACCEL, V_ACCEL2, V_CONFIG_FIFO, V_USER_CTRL, V_COUNT };
 
-/* The set-up writes after the reset. */
-static const uint8_t SETUP[] PROGMEM = {
+enum {
+    OP_IDENT = 0xF0u,   /* identify(): the part, or its error ends the set-up */
+    OP_DELAY,           /* wait the argument's milliseconds */
+    OP_AK_PROBE,        /* no magnetometer on an MPU6500, or unless WIA reads the argument */
+    OP_AK_ASA,          /* the AK8963's fuse ROM (3 bytes from the argument's register) */
+    OP_AK_DONE,         /* the AK8963 is set up: has_mag, and it goes to the MPU's master */
+    OP_TAIL,            /* end of the magnetometer's part: USER_CTRL's value is known now */
+    OP_END,
+    /* a write to the AK8963's register r, with its mode-change wait after it */
+    OP_AK_WRITE = 0xF0u
+};
+#define AK_WRITE(reg) ((uint8_t)(OP_AK_WRITE | (reg)))
+typedef char ak_write_regs_check[((AK8963_REG_CNTL1 > OP_END - OP_AK_WRITE) &&
+                                  (AK8963_REG_CNTL2 <= 0x0Fu)) ? 1 : -1];
+
+/* Any failure in the AK8963's part (between OP_AK_PROBE and OP_AK_DONE): no magnetometer, the
+ * set-up goes on at OP_TAIL. A failed MPU write ends the set-up with its status. */
+static const uint8_t SCRIPT[] PROGMEM = {
+    OP_IDENT, 0u,
+    /* RM 4.30: a known state after an MCU-only reset; wait, then confirm it answers again */
+    MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_H_RESET,
+    OP_DELAY, MPU9250_RESET_WAIT_MS,
+    OP_IDENT, 0u,
     MPU9250_REG_PWR_MGMT_1, MPU9250_PWR_MGMT_1_CLK_PLL,  /* wake, PLL clock */
     MPU9250_REG_PWR_MGMT_2, 0x00u,                       /* all axes on */
     MPU9250_REG_CONFIG | FROM_VALS, V_CONFIG,            /* DLPF_CFG */
@@ -92,22 +96,19 @@ static const uint8_t SETUP[] PROGMEM = {
     MPU9250_REG_ACCEL_CONFIG2 | FROM_VALS, V_ACCEL2,     /* A_DLPF_CFG, FCHOICE_B = 0 */
     MPU9250_REG_USER_CTRL, 0x00u,                        /* P2: master off for bypass */
     MPU9250_REG_INT_PIN_CFG, MPU9250_INT_PIN_CFG_BYPASS, /* bypass */
-};
-
-/* Bypass mode set-up of the AK8963 (HARDWARE.md 2a steps 8-11). P1: H_RESET does not reset the
- * AK8963; it is reset on its own. The fuse ROM is read between the two lists. */
-static const uint8_t AK_FUSE[] PROGMEM = {
-    AK8963_REG_CNTL2, AK8963_CNTL2_SRST,
-    AK8963_REG_CNTL1, AK8963_CNTL1_POWER_DOWN,
-    AK8963_REG_CNTL1, AK8963_CNTL1_FUSE_ROM,
-};
-static const uint8_t AK_RUN[] PROGMEM = {
-    AK8963_REG_CNTL1, AK8963_CNTL1_POWER_DOWN,
-    AK8963_REG_CNTL1, AK8963_CNTL1_16BIT_CONT2,
-};
-
-/* The AK8963 as a slave of the MPU's I2C master (HARDWARE.md 2b). */
-static const uint8_t MASTER[] PROGMEM = {
+    OP_DELAY, AK8963_MODE_WAIT_MS,
+    /* Bypass mode set-up of the AK8963 (HARDWARE.md 2a steps 8-11); the MPU6500 has none, and
+     * any other part may still have a dead one (HARDWARE.md 1.1). P1: H_RESET does not reset
+     * the AK8963; it is reset on its own. */
+    OP_AK_PROBE, AK8963_WIA_VALUE,
+    AK_WRITE(AK8963_REG_CNTL2), AK8963_CNTL2_SRST,
+    AK_WRITE(AK8963_REG_CNTL1), AK8963_CNTL1_POWER_DOWN,
+    AK_WRITE(AK8963_REG_CNTL1), AK8963_CNTL1_FUSE_ROM,
+    OP_AK_ASA, AK8963_REG_ASAX,
+    AK_WRITE(AK8963_REG_CNTL1), AK8963_CNTL1_POWER_DOWN,
+    AK_WRITE(AK8963_REG_CNTL1), AK8963_CNTL1_16BIT_CONT2,
+    OP_AK_DONE, 0u,
+    /* The AK8963 as a slave of the MPU's I2C master (HARDWARE.md 2b). */
     MPU9250_REG_INT_PIN_CFG, 0x00u,  /* bypass off before the master goes on */
     MPU9250_REG_I2C_MST_CTRL, MPU9250_I2C_MST_WAIT_FOR_ES | MPU9250_I2C_MST_CLK_400KHZ,
     /* HARDWARE.md 2b step 9: SLV0 copies 8 bytes ST1..ST2 every sample */
@@ -115,56 +116,26 @@ static const uint8_t MASTER[] PROGMEM = {
     MPU9250_REG_I2C_SLV0_REG, AK8963_REG_ST1,
     MPU9250_REG_I2C_SLV0_CTRL, MPU9250_I2C_SLV_EN | 8u,
     MPU9250_REG_USER_CTRL, MPU9250_USER_CTRL_I2C_MST_EN,
-};
-
-/* INT: active high, push-pull, 50 us pulse, cleared by reading INT_STATUS (RM 4.22). Then the
- * FIFO: every sample's accel and gyro are kept (512 bytes: 42 ms of samples), so none is lost
- * while the host is busy; a full FIFO drops new samples and keeps its frame alignment
- * (FIFO_MODE). */
-static const uint8_t TAIL[] PROGMEM = {
+    OP_TAIL, 0u,
+    /* INT: active high, push-pull, 50 us pulse, cleared by reading INT_STATUS (RM 4.22). Then
+     * the FIFO: every sample's accel and gyro are kept (512 bytes: 42 ms of samples), so none
+     * is lost while the host is busy; a full FIFO drops new samples and keeps its frame
+     * alignment (FIFO_MODE). */
     MPU9250_REG_INT_PIN_CFG, 0x00u,
     MPU9250_REG_INT_ENABLE, MPU9250_INT_ENABLE_RAW_RDY,
     MPU9250_REG_CONFIG | FROM_VALS, V_CONFIG_FIFO,
     MPU9250_REG_FIFO_EN, MPU9250_FIFO_EN_ACCEL_GYRO,
     MPU9250_REG_USER_CTRL | FROM_VALS, V_USER_CTRL,
+    OP_END, 0u,
 };
-
-/* Any failure: no magnetometer. @p wia is a byte of scratch for the identity (the caller's:
- * a local of its own here would sit at the far end of set-up's large frame). */
-static bool ak8963_setup(const i2c_bus_t *bus, uint8_t asa[3], uint8_t *wia)
-{
-    return i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_WIA, wia, 1u) == STATUS_OK &&
-           *wia == AK8963_WIA_VALUE &&
-           write_list(bus, AK8963_ADDR, AK_FUSE, sizeof AK_FUSE / 2u, 0) == STATUS_OK &&
-           i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_ASAX, asa, 3u) == STATUS_OK &&
-           write_list(bus, AK8963_ADDR, AK_RUN, sizeof AK_RUN / 2u, 0) == STATUS_OK;
-}
 
 status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config_t *cfg)
 {
-    int8_t kind;
-    status_t st;
-
     dev->bus = bus;
     dev->imu = IMU_NONE;
     dev->has_mag = false;
     dev->asa[0] = dev->asa[1] = dev->asa[2] = 128u;  /* (128 + 128) / 256 = unity */
     dev->cfg = *cfg;
-
-    kind = identify(bus);
-    if (kind < 0) {
-        return kind;
-    }
-    /* RM 4.30: a known state after an MCU-only reset; wait, then confirm it answers again. */
-    st = write_list(bus, MPU9250_ADDR, RESET, sizeof RESET / 2u, 0);
-    if (st != STATUS_OK) {
-        return st;
-    }
-    bus->delay_ms(bus->ctx, MPU9250_RESET_WAIT_MS);
-    kind = identify(bus);
-    if (kind < 0) {
-        return kind;
-    }
 
     /* the values that come from the config */
     const uint8_t dlpf = (uint8_t)(cfg->dlpf_cfg & 0x07u);
@@ -175,25 +146,52 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     vals[V_ACCEL] = (uint8_t)((cfg->accel_fs & 3u) << MPU9250_ACCEL_FS_SHIFT);
     vals[V_ACCEL2] = (uint8_t)(cfg->a_dlpf_cfg & 0x07u);
     vals[V_CONFIG_FIFO] = (uint8_t)(dlpf | MPU9250_CONFIG_FIFO_MODE);
-    st = write_list(bus, MPU9250_ADDR, SETUP, sizeof SETUP / 2u, vals);
-    if (st != STATUS_OK) {
-        return st;
-    }
-    bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
 
-    /* The MPU6500 has no AK8963; any other part may still have a dead one (HARDWARE.md 1.1). */
-    if ((kind != (int8_t)IMU_MPU6500) &&
-        ak8963_setup(bus, dev->asa, &vals[V_USER_CTRL])) {   /* (that val is set below) */
-        dev->has_mag = true;
-        st = write_list(bus, MPU9250_ADDR, MASTER, sizeof MASTER / 2u, vals);
-        if (st != STATUS_OK) {
-            return st;
+    int8_t kind = (int8_t)IMU_NONE;
+    bool skip = false;   /* the rest of the AK8963's part, after a failure in it */
+    for (const uint8_t *p = SCRIPT;; p += 2) {
+        const uint8_t op = PGM_READ_U8(p);
+        uint8_t arg = PGM_READ_U8(p + 1);
+        if (op == OP_END) {
+            break;
         }
-    }
-    vals[V_USER_CTRL] = mpu9250_fifo_reset_ctrl(dev);
-    st = write_list(bus, MPU9250_ADDR, TAIL, sizeof TAIL / 2u, vals);
-    if (st != STATUS_OK) {
-        return st;
+        if (op == OP_TAIL) {
+            skip = false;
+            vals[V_USER_CTRL] = mpu9250_fifo_reset_ctrl(dev);
+        } else if (skip) {
+            /* passed over */
+        } else if (op < OP_IDENT) {
+            uint8_t reg = op;
+            if ((reg & FROM_VALS) != 0u) {
+                reg &= (uint8_t)~FROM_VALS;
+                arg = vals[arg];
+            }
+            const status_t st = i2c_reg_write(bus, MPU9250_ADDR, reg, arg);
+            if (st != STATUS_OK) {
+                return st;
+            }
+        } else if (op == OP_IDENT) {
+            kind = identify(bus);
+            if (kind < 0) {
+                return kind;
+            }
+        } else if (op == OP_DELAY) {
+            bus->delay_ms(bus->ctx, arg);
+        } else if (op == OP_AK_PROBE) {
+            /* (vals[V_USER_CTRL], set at OP_TAIL, is the identity's scratch byte) */
+            skip = kind == (int8_t)IMU_MPU6500 ||
+                   i2c_reg_read(bus, AK8963_ADDR, AK8963_REG_WIA, &vals[V_USER_CTRL], 1u) !=
+                       STATUS_OK ||
+                   vals[V_USER_CTRL] != arg;
+        } else if (op == OP_AK_ASA) {
+            skip = i2c_reg_read(bus, AK8963_ADDR, arg, dev->asa, 3u) != STATUS_OK;
+        } else if (op == OP_AK_DONE) {
+            dev->has_mag = true;
+        } else {
+            /* AK8963 6.3: >= 100 us between mode changes, even after a failed write */
+            skip = i2c_reg_write(bus, AK8963_ADDR, (uint8_t)(op & 0x0Fu), arg) != STATUS_OK;
+            bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
+        }
     }
     dev->imu = (imu_kind_t)kind;
     return STATUS_OK;
