@@ -128,24 +128,26 @@ enum {
  * programs' constants are the machine's own, FVM_K_*). */
 enum {
     AX = FVM_SPLIT, AY, AZ,    /* acceleration, then the measured down, unit */
+    S0,                        /* a scalar from C */
+    DT,                        /* dt_s (0 for P_FEEDBACK after the start-up: time_s += DT) */
+    KI2,                       /* P_FEEDBACK's bias gain: dt_s while still or 0 (memset) */
+    T0, T1, T2,                /* measured east (mag), then east, halved; temporaries */
+    EAX, EAY, EAZ,             /* tilt error */
     MX, MY, MZ,                /* field, uT */
     WX, WY, WZ,                /* rate, deg/s, then rad/s with the bias removed */
     HX, HY, HZ,                /* a row of R, halved: down (or north) */
-    EAX, EAY, EAZ,             /* tilt error */
-    EMX, EMY, EMZ,             /* heading error */
-    T0, T1, T2,                /* measured east (mag), then east, halved; temporaries */
-    S0,                        /* a scalar from C */
-    DT,                        /* dt_s (0 for P_FEEDBACK after the start-up: time_s += DT) */
-    KI2                        /* P_FEEDBACK's bias gain: dt_s while still or 0 (memset) */
+    EMX, EMY, EMZ              /* heading error */
 };
 /* the gains of feedback(), set by C into the temporaries */
 #define KA T0
 #define KM T1
 #define HALF S0
-/* q must be first: the quaternion programs also run on a bare q[4] */
-typedef char fusion_scratch_check[(KI2 < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
+/* The registers C reads or writes come first in the scratch (A at its start, then the scalars,
+ * the gains, ea, m): on the AVR an offset below 64 bytes from a pointer is one instruction, a
+ * larger one three. q must be first: the quaternion programs also run on a bare q[4]. */
+typedef char fusion_scratch_check[(EMZ < 64 && FR(mag_reject_ut) < FVM_SPLIT &&
                                    FR(q[0]) == 0) ? 1 : -1];
-#define SCRATCH_N (KI2 + 1 - FVM_SPLIT)
+#define SCRATCH_N (EMZ + 1 - FVM_SPLIT)
 
 /* The quaternion programs run on a bare q[4] (bank a) with scratch of their own, numbered from
  * the start of bank b so that their callers' arrays are small (they sit on deep stack paths:
@@ -509,28 +511,35 @@ static NOINLINE bool unit_scale(const uint8_t *prog, fusion_t *f, float *b)
     return true;
 }
 
+/* acc_error()'s result: the sample was used; |f| is close to g */
+#define ACC_USED 1u
+#define ACC_LEVEL 2u
+
 /* Tilt error ea (bank b) = (measured down) x (estimated down) / 2 from the accelerometer, left
- * zero when the sample is rejected. @return whether it was used; *level: |f| is close to g. */
-static NOINLINE bool acc_error(fusion_t *f, float *b, bool start, bool *level)
+ * zero when the sample is rejected. @return ACC_USED when it was used, ACC_LEVEL when |f| is
+ * close to g (one result byte instead of a flag written through a pointer). */
+static NOINLINE uint8_t acc_error(fusion_t *f, float *b, bool start)
 {
-    *level = false;
+    uint8_t r = 0u;
     if (unit_scale(P_ACC_N2, f, b)) {
         const uint8_t off = run(P_ACC_ERR, f, b);
-        *level = (off & 0x0Cu) == 0u;
+        if ((off & 0x0Cu) == 0u) {
+            r = ACC_LEVEL;
+        }
         /* Only a sample of magnitude g that points elsewhere while the board rests (still for
          * FUSION_STEADY_S) is evidence against the estimate and counts towards the recovery;
          * others are acceleration: shaking for minutes must not make the filter trust it. */
         uint8_t bad = 0u;
         if (off != 0u && !start) {
-            bad = (*level && fbits(f->still_t) >= fbits(FUSION_STEADY_S)) ?
+            bad = (r != 0u && fbits(f->still_t) >= fbits(FUSION_STEADY_S)) ?
                 (GATE_BAD | GATE_COUNT) : GATE_BAD;
         }
         if ((gate(f, bad, b, &f->acc_hold_t, FLAG_ACC_RECOVER) & GATE_USED) != 0u) {
-            return true;
+            return (uint8_t)(r | ACC_USED);
         }
     }
     memset(&b[EAX - FVM_SPLIT], 0, 3u * sizeof(float));
-    return false;
+    return r;
 }
 
 /* Heading error em (bank b) from the magnetometer: measured east x estimated east, both
@@ -605,12 +614,12 @@ void fusion_correct(fusion_t *f, const float *gyr_dps, const float *acc_mps2,
     (void)run(P_DOWN, f, b);   /* the estimated down, halved */
     /* the times are >= 0 and finite: compared by their bits */
     const bool start = fbits(f->time_s) < fbits(FUSION_START_S);
-    bool level = false;
-    const bool acc_used = acc_ok && acc_error(f, b, start, &level);
+    const uint8_t acc = acc_ok ? acc_error(f, b, start) : 0u;
+    const bool acc_used = (acc & ACC_USED) != 0u;
     const bool mag_used = mag_ok && mag_error(f, b, start);
 
     /* still: rate (bias removed) small, |f| close to g and its direction steady */
-    if (level && run(P_STILL, f, b) == 3u) {
+    if ((acc & ACC_LEVEL) != 0u && run(P_STILL, f, b) == 3u) {
         if (fbits(f->still_t) < fbits(FUSION_STEADY_END_S)) {   /* (saturates there) */
             (void)run(P_STILL_T, f, b);
         }
