@@ -252,6 +252,9 @@ float mag_fit_dot(const float *a, const float *b, uint8_t n, uint8_t sa, uint8_t
 /** @brief v[k] *= c for k < n (a matrix or vector scaled in place). */
 void mag_fit_scale(float *v, uint8_t n, float c);
 
+/** @brief v = I, 3 x 3 (shared with calib.c). */
+void mag_fit_identity(float v[3][3]);
+
 /**
  * @brief Adjugate of a 3 x 3 matrix: @p out = adj(m), so m^-1 = adj / det (a symmetric m gives a
  * bitwise symmetric adjugate). @p out must not alias @p m.

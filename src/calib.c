@@ -11,10 +11,8 @@
 NOINLINE void calib_identity(calib_t *c)
 {
     memset(c, 0, sizeof *c);  /* 0.0f is all-zero bits in IEEE-754 */
-    for (uint8_t i = 0u; i < 3u; i++) {
-        c->accel_m[i][i] = 1.0f;
-        c->mag_m[i][i] = 1.0f;
-    }
+    mag_fit_identity(c->accel_m);   /* the fit's one copy of the identity */
+    mag_fit_identity(c->mag_m);
 }
 
 void calib_apply(const float offset[3], const float m[3][3], const float in[3], float out[3])

@@ -120,7 +120,7 @@ enum {
 /* Sums converted to moments per solve step. */
 #define LOAD_OPS 12u
 /* The packed 10 x 10 Cholesky factor: row i starts at TRI(i); row 9 is w = L^-1 v, then p. */
-#define TRI(i) ((uint8_t)(((i) * ((i) + 1u)) >> 1))
+#define TRI(i) ((uint8_t)((uint8_t)((i) * ((i) + 1u)) >> 1)) /* i (i + 1) <= 90: 8 bits */
 #define L_P 45u
 #define L_E2 54u
 
@@ -239,7 +239,8 @@ static void mat3_mul(const float a[3][3], const float b[3][3], float out[3][3], 
     }
 }
 
-static void set_identity(float v[3][3])
+/* v = I: public, shared with calib.c (mag_fit.h) */
+NOINLINE void mag_fit_identity(float v[3][3])
 {
     memset(v, 0, 9u * sizeof(float));
     for (uint8_t i = 0u; i < 3u; i++) {
@@ -645,7 +646,7 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
     if (cfg->frame != NULL) {
         memcpy(sv->res.w, cfg->frame, sizeof sv->res.w);
     } else {
-        set_identity(sv->res.w);
+        mag_fit_identity(sv->res.w);
     }
 }
 
@@ -835,7 +836,7 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         sv->u.e.t = inv_cbrt(sv->u.e.d);
         (void)run(sv, P_SCALE);
         mag_fit_scale(&w[0][0], 9u, sv->u.e.dy);
-        set_identity(z);
+        mag_fit_identity(z);
         break;
     }
     case PH_SQRT:
