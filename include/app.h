@@ -38,18 +38,36 @@ typedef enum {
 #define APP_RATE_MAX_HZ     100u
 
 typedef struct {
-    line_reader_t line;
+    /* The bytes, flags and times first: within the 0..63 displacement of an ldd/std, for the
+     * functions that reach app_t through a pointer (OPAQUE in app.c); the arrays and the
+     * structs of the other modules after them. */
     const mpu9250_t *dev;      /**< detected sensors (dev->imu = IMU_NONE: nothing answered) */
     bool mag_fitted;           /**< dev->has_mag, copied at init (one load instead of three) */
     const nvm_if_t *nvm;       /**< where the calibration record lives */
     cal_status_t cal;
-    calib_t calib;             /**< in force (identity parts where not calibrated) */
     stream_t stream;
     uint8_t rate_hz;
     uint32_t next_record_ms;
     bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     uint32_t last_ms;          /**< time of the last sample */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
+    uint8_t win_n;
+    bool win_mag;              /**< a new field sample came in this window */
+    uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
+    uint8_t cal_pending;       /**< APP_CAL_*: a sample (and a field) for the procedure */
+    uint8_t win_took;          /**< samples in the window that waits (>= APP_WINDOW) */
+    uint8_t corr_n;            /**< windows since the last correction */
+    uint8_t corr_samples;      /**< ... and their samples */
+    bool corr_mag;             /**< ... and a field sample came during them */
+    bool gyr_started;          /**< integration initialised from the accelerometer and mag */
+    uint8_t pair_n;            /**< samples in win[6..8] (0 .. APP_PREDICT_N - 1) */
+    /** Sums of the window means (and of the field samples) since the last record, turned into
+     *  their means when a record is made: a record stands for its whole period (a boxcar
+     *  filter), so its noise falls with the square root of the samples in it. rec_n,
+     *  rec_mag_n and rec[] are one run (cleared at once). */
+    uint16_t rec_n;            /**< windows in rec[0..5] */
+    uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
+    float rec[9];
     mpu9250_raw_t raw;         /**< last sample, chip frames */
     /** Correction window: raw accelerometer and gyro sums over APP_WINDOW samples (integers:
      *  4 additions per sample). Their means, calibrated, feed the records, the gyro-only angles
@@ -59,31 +77,17 @@ typedef struct {
     int32_t win[9];
     float gyr_k[3];            /**< half angle of one sample per gyro count, body axis, rad */
     float gyr_o[3];            /**< minus the calibrated bias as a half angle per prediction */
-    uint8_t win_n;
-    bool win_mag;              /**< a new field sample came in this window */
-    uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
-    uint8_t cal_pending;       /**< APP_CAL_*: a sample (and a field) for the procedure */
-    uint8_t win_took;          /**< samples in the window that waits (>= APP_WINDOW) */
-    uint8_t corr_n;            /**< windows since the last correction */
-    uint8_t corr_samples;      /**< ... and their samples */
-    bool corr_mag;             /**< ... and a field sample came during them */
     float accel_mps2[3];       /**< last window's mean, body frame, calibrated (while a
                                     calibration runs: the last sample, uncalibrated, for it) */
     float gyro_dps[3];
     float mag_ut[3];           /**< last field sample, body frame, calibrated */
     float mag_uncal_ut[3];     /**< last valid field, body frame, ASA applied, uncalibrated */
-    /** Sums of the window means (and of the field samples) since the last record, turned into
-     *  their means when a record is made: a record stands for its whole period (a boxcar
-     *  filter), so its noise falls with the square root of the samples in it. */
-    float rec[9];
-    uint16_t rec_n;            /**< windows in rec[0..5] */
-    uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
     float gyr_q[4];            /**< gyro-only attitude by integration (eqs. 11-12), q(body->NED) */
-    bool gyr_started;          /**< integration initialised from the accelerometer and mag */
-    uint8_t pair_n;            /**< samples in win[6..8] (0 .. APP_PREDICT_N - 1) */
+    calib_t calib;             /**< in force (identity parts where not calibrated) */
     fusion_t fus;              /**< the fused attitude */
     calp_t calp;               /**< the running calibration procedure, if any */
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
+    line_reader_t line;
 } app_t;
 
 /**

@@ -101,10 +101,10 @@ static cal_status_t status_of(cal_store_status_t st, const calib_t *c)
     return (st == CAL_STORE_LOADED && c->flags != 0u) ? CAL_LOADED : CAL_NONE;
 }
 
-/* rec[], rec_n and rec_mag_n: one run of app_t (see app.h) */
+/* rec_n, rec_mag_n and rec[]: one run of app_t (see app.h) */
 static NOINLINE void rec_clear(app_t *app)
 {
-    memset(app->rec, 0, offsetof(app_t, rec_mag_n) + sizeof app->rec_mag_n - offsetof(app_t, rec));
+    memset(&app->rec_n, 0, offsetof(app_t, rec) + sizeof app->rec - offsetof(app_t, rec_n));
 }
 
 /* The prediction's half angle is (sum of APP_PREDICT_N raw samples) * k + o per body axis: the
@@ -122,11 +122,16 @@ static void gyro_constants(app_t *app)
     }
 }
 
+/* app_init()'s memset leaves the calibration procedure idle */
+typedef char calp_idle_is_zero[(CALP_IDLE == 0) ? 1 : -1];
+
 void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
 {
-    /* everything not set below starts at zero: no samples, windows, sums or records yet */
+    /* everything not set below starts at zero: no samples, windows, sums or records yet. The
+     * zeros are also all that line_reader_init() (empty line, no \r, not too long),
+     * calp_init() (its own memset; CALP_IDLE is 0) and motioncal_init() (n = 0) would write:
+     * they are not called. */
     memset(app, 0, sizeof *app);
-    line_reader_init(&app->line);
     app->dev = dev;
     app->mag_fitted = dev->has_mag;
     app->nvm = nvm;
@@ -135,8 +140,6 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->rate_hz = APP_RATE_DEFAULT_HZ;
     fusion_init(&app->fus);
     gyro_constants(app);
-    calp_init(&app->calp);
-    motioncal_init(&app->mc);
 }
 
 static void key_P(const char *key_P, const char *value_P)
@@ -252,10 +255,12 @@ static NOINLINE calib_t *draft(app_t *app)
  * (and a message) if refused. */
 static bool save(app_t *app, const calib_t *next, cal_status_t st)
 {
+    app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
     /* the calibration work area is idle whenever something is saved: calibrating refuses the
      * other commands, and a finished procedure hands its area over before the next begins */
     cal_store_buf_t *scratch = (cal_store_buf_t *)calp_scratch(&app->calp);
-    if (scratch == 0 || cal_store_save_with(app->nvm, next, scratch) != STATUS_OK) {
+    if (scratch == 0 || cal_store_save_with(a->nvm, next, scratch) != STATUS_OK) {
         bad_argument(PSTR("implausible value: not stored"));
         return false;
     }
@@ -265,10 +270,10 @@ static bool save(app_t *app, const calib_t *next, cal_status_t st)
      * from the calibrated sensors (the fast start, under 2 s). */
     if (memcmp(next, &app->calib, offsetof(calib_t, decl_deg)) != 0) {
         fusion_reset(&app->fus);
-        app->gyr_started = false;
+        a->gyr_started = false;
     }
     app->calib = *next;
-    app->cal = st;
+    a->cal = st;
     return true;
 }
 
@@ -652,48 +657,50 @@ typedef char accel_gyro_layout_check[(offsetof(app_t, gyro_dps) ==
  * 250 bytes of stack; a sample may arrive while the display is sending, deep in its calls). */
 static NOINLINE void window_done(app_t *app)
 {
-    const bool win_mag = (app->win_ready & APP_WIN_MAG) != 0u;
-    app->win_ready = 0u;
+    app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
+    const bool win_mag = (a->win_ready & APP_WIN_MAG) != 0u;
+    a->win_ready = 0u;
     calib_apply_accel(&app->calib, app->accel_mps2);
     calib_apply_gyro(&app->calib, app->gyro_dps);
     rec_add(app, 0u, app->accel_mps2, 6u);   /* and gyro_dps: app.h keeps them in a row */
-    app->rec_n++;
-    app->have_sample = true;
-    if (app->mag_fitted && !app->have_mag) {
+    a->rec_n++;
+    a->have_sample = true;
+    if (a->mag_fitted && !a->have_mag) {
         return;  /* both start where the compass says: wait for its first sample */
     }
-    app->corr_samples = (uint8_t)(app->corr_samples + app->win_took);
+    a->corr_samples = (uint8_t)(a->corr_samples + a->win_took);
     /* The gyro-only angles (about 10,000 cycles a window, 5 % of the CPU) only for the
      * sensors stream, their one reader: selecting it starts them where the accelerometer and
      * the compass say the board is, as `gyro reset` does. */
-    if (app->stream != STREAM_SENSORS) {
-        app->gyr_started = false;
-    } else if (!app->gyr_started) {
-        quat_from_sample(app->gyr_q, app->accel_mps2, app->mag_fitted ? app->mag_ut : 0,
+    if (a->stream != STREAM_SENSORS) {
+        a->gyr_started = false;
+    } else if (!a->gyr_started) {
+        quat_from_sample(app->gyr_q, app->accel_mps2, a->mag_fitted ? app->mag_ut : 0,
                          app->calib.decl_deg);
-        app->gyr_started = true;
+        a->gyr_started = true;
     } else {
-        gyro_integrate(app, seconds(app->win_took));
+        gyro_integrate(app, seconds(a->win_took));
     }
     /* the correction every APP_CORRECT_EVERY windows, on the last window's means and with the
      * field if one came since the last correction */
     if (win_mag) {
-        app->corr_mag = true;
+        a->corr_mag = true;
     }
-    if (++app->corr_n < APP_CORRECT_EVERY) {
+    if (++a->corr_n < APP_CORRECT_EVERY) {
         return;
     }
     PROFILE_MARK(PROFILE_CORRECT);
     fusion_t *fus = &app->fus;
     OPAQUE(fus);
     fusion_correct(fus, app->gyro_dps, app->accel_mps2,
-                   app->corr_mag ? app->mag_ut : 0,   /* (only ever set with a magnetometer) */
-                   seconds(app->corr_samples),
+                   a->corr_mag ? app->mag_ut : 0,   /* (only ever set with a magnetometer) */
+                   seconds(a->corr_samples),
                    (float)APP_PREDICT_N / (float)APP_SAMPLE_HZ);
     PROFILE_MARK(PROFILE_CORRECT | PROFILE_END);
-    app->corr_n = 0u;
-    app->corr_samples = 0u;
-    app->corr_mag = false;
+    a->corr_n = 0u;
+    a->corr_samples = 0u;
+    a->corr_mag = false;
     gyro_constants(app);
 }
 
@@ -717,9 +724,11 @@ static void predict(app_t *app)
 
 NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_ms)
 {
-    const mpu9250_t *dev = app->dev;
+    app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
+    const mpu9250_t *dev = a->dev;
     app->raw = *raw;
-    app->last_ms = now_ms;
+    a->last_ms = now_ms;
     PROFILE_MARK(PROFILE_SAMPLE);
     /* every sample: the window sums and the prediction's gyro sums; every APP_PREDICT_N
      * samples: the prediction */
@@ -734,31 +743,31 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
             *w++ += *src++;
         }
     }
-    if (++app->pair_n >= APP_PREDICT_N) {
-        app->pair_n = 0u;
+    if (++a->pair_n >= APP_PREDICT_N) {
+        a->pair_n = 0u;
         predict(app);
     }
     /* APP_CAL_SAMPLE, and APP_CAL_MAG with a valid new field sample */
     uint8_t got = APP_CAL_SAMPLE;
-    if (app->mag_fitted && raw->mag_new && !raw->mag_overflow) {
+    if (a->mag_fitted && raw->mag_new && !raw->mag_overflow) {
         got = APP_CAL_SAMPLE | APP_CAL_MAG;
     }
     if (calp_is_running(&app->calp)) {
         /* fed from app_tick() with the latest sample: a procedure's steps (the fit's solve,
          * its messages) need more stack than the sample path has (it may run inside a
          * display transfer) */
-        app->cal_pending = (uint8_t)(app->cal_pending | got);
+        a->cal_pending = (uint8_t)(a->cal_pending | got);
     }
     if ((got & APP_CAL_MAG) != 0u) {
         imu_mag_body_ut(raw->mag, dev->asa, app->mag_uncal_ut);
         /* calib_apply_mag(), from the uncalibrated copy */
         calib_apply(app->calib.mag_offset_ut, app->calib.mag_m, app->mag_uncal_ut, app->mag_ut);
         rec_add(app, 6u, app->mag_ut, 3u);
-        app->rec_mag_n++;
-        app->have_mag = true;
-        app->win_mag = true;
+        a->rec_mag_n++;
+        a->have_mag = true;
+        a->win_mag = true;
     }
-    if (++app->win_n >= APP_WINDOW && app->win_ready == 0u) {
+    if (++a->win_n >= APP_WINDOW && a->win_ready == 0u) {
         window_take(app);
     }
     PROFILE_MARK(PROFILE_SAMPLE | PROFILE_END);
@@ -867,13 +876,15 @@ static NOINLINE int16_t tenths(const float *deg)
 
 NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
 {
-    const bool mag = app->mag_fitted;
-    uint8_t fl = (app->stream != STREAM_OFF) ? COMPASS_STREAM : 0u;
+    const app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
+    const bool mag = a->mag_fitted;
+    uint8_t fl = (a->stream != STREAM_OFF) ? COMPASS_STREAM : 0u;
     const uint8_t all = CALIB_HAS_GYRO | CALIB_HAS_ACCEL | (mag ? CALIB_HAS_MAG : 0u);
-    if (app->cal == CAL_LOADED && (app->calib.flags & all) == all) {
+    if (a->cal == CAL_LOADED && (app->calib.flags & all) == all) {
         fl |= COMPASS_CAL;
     }
-    if (app->dev->imu == IMU_NONE) {
+    if (a->dev->imu == IMU_NONE) {
         fl |= COMPASS_FAULT;
     }
     if (!mag) {
@@ -930,13 +941,17 @@ bool app_sample_room(const app_t *app, uint8_t n)
 
 void app_tick(app_t *app, uint32_t now_ms)
 {
-    app->last_ms = now_ms;
-    if (app->cal_pending != 0u) {
-        const bool mag = (app->cal_pending & APP_CAL_MAG) != 0u;
-        app->cal_pending = 0u;
+    /* the fields through a (ldd/std: app.h puts the bytes and times first); the calls take
+     * app, the known address LTO specialises them for */
+    app_t *a = app;
+    OPAQUE(a);
+    a->last_ms = now_ms;
+    if (a->cal_pending != 0u) {
+        const bool mag = (a->cal_pending & APP_CAL_MAG) != 0u;
+        a->cal_pending = 0u;
         calibrate(app, mag, now_ms);
     }
-    if (app->win_ready != 0u) {
+    if (a->win_ready != 0u) {
         PROFILE_MARK(PROFILE_WINDOW);
         window_done(app);
         PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
@@ -945,40 +960,40 @@ void app_tick(app_t *app, uint32_t now_ms)
         line2_P(BAD_PACKET, PSTR("packet cut short: ignored"));
     }
     /* no record until every fitted sensor has spoken: never a made-up zero field */
-    if (app->stream == STREAM_OFF || !app->have_sample || (app->mag_fitted && !app->have_mag)) {
+    if (a->stream == STREAM_OFF || !a->have_sample || (a->mag_fitted && !a->have_mag)) {
         rec_clear(app);
         return;
     }
-    uint32_t next = app->next_record_ms;
+    uint32_t next = a->next_record_ms;
     if ((int32_t)(now_ms - next) < 0) {
         return;
     }
-    const uint32_t period = 1000u / app->rate_hz;
+    const uint32_t period = 1000u / a->rate_hz;
     next += period;
     if ((int32_t)(now_ms - next) >= 0) {
         next = now_ms + period;  /* fell behind: restart the schedule */
     }
-    app->next_record_ms = next;
+    a->next_record_ms = next;
     /* the sums since the last record become its means (or the last values, if none came:
      * accel_mps2, gyro_dps and mag_ut are one run, as rec[] is); pointer walks (see rec_add) */
-    float *r = app->rec;
-    const float *last = app->accel_mps2;
+    float *r = a->rec;
+    const float *last = a->accel_mps2;
     for (uint8_t i = 0u; i < 9u; i++) {
-        const uint16_t n = (i < 6u) ? app->rec_n : app->rec_mag_n;
+        const uint16_t n = (i < 6u) ? a->rec_n : a->rec_mag_n;
         *r = (n > 0u) ? *r / (float)n : *last;
         r++;
         last++;
     }
     PROFILE_MARK(PROFILE_RECORD);
-    switch (app->stream) {
+    switch (a->stream) {
     case STREAM_ANGLES:
     case STREAM_SENSORS:
-        record_angles(app, app->stream == STREAM_SENSORS);
+        record_angles(app, a->stream == STREAM_SENSORS);
         break;
     case STREAM_CAL:
     case STREAM_RAW:
     case STREAM_MOTIONCAL:
-        record_nine(app, app->stream);
+        record_nine(app, a->stream);
         break;
     default:
         break;

@@ -37,18 +37,18 @@ uint8_t cmd_split(char *line, char *words[CMD_MAX_WORDS])
 
 bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out)
 {
-    bool neg = false;
+    const bool neg = (*s == '-');
     int32_t v = 0;
     uint8_t digits = 0u;
-    if (*s == '-' || *s == '+') {
-        neg = (*s == '-');
+    if (neg || *s == '+') {
         s++;
     }
     for (; *s != '\0'; s++) {
-        if (*s < '0' || *s > '9' || digits >= 9u) {
+        const uint8_t d = (uint8_t)(*s - '0');   /* not a digit: above 9 */
+        if (d > 9u || digits >= 9u) {
             return false;
         }
-        v = v * 10 + (int32_t)(*s - '0');
+        v = v * 10 + (int32_t)d;
         digits++;
     }
     if (digits == 0u) {
@@ -69,7 +69,7 @@ bool cmd_parse_float(const char *s, float limit, float *out)
     /* sign, digits, optional point and digits: at most 9 significant digits are kept, so the
      * mantissa fits an int32 and the value is one multiplication by a power of ten */
     const bool neg = (*s == '-');
-    if (*s == '-' || *s == '+') {
+    if (neg || *s == '+') {
         s++;
     }
     int32_t mant = 0;
