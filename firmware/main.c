@@ -192,12 +192,10 @@ static void reader_step(reader_t *r, uint32_t now_ms)
         return;
     }
     const uint16_t now = (uint16_t)now_ms;
-    if (r->phase != RD_IDLE) {
-        if (!twi_is_busy()) {
-            r->started_ms = now;   /* for the transfer reader_done() may start */
-            reader_done(r, now_ms);
-        } else if ((uint16_t)(now - r->started_ms) > BOARD_READ_LIMIT_MS) {
-            /* bounded: aborts and resets the TWI on time-out */
+    if (twi_is_busy()) {
+        /* the reader's transfer, bounded (twi_wait() aborts and resets the TWI on time-out),
+         * or the display's */
+        if (r->phase != RD_IDLE && (uint16_t)(now - r->started_ms) > BOARD_READ_LIMIT_MS) {
             const status_t st = twi_wait();
             (void)st;
             r->phase = RD_IDLE;
@@ -205,11 +203,10 @@ static void reader_step(reader_t *r, uint32_t now_ms)
         }
         return;
     }
-    if (twi_is_busy()) {
-        return;
-    }
-    r->started_ms = now;   /* for the transfer started below, if one is */
-    if (r->left != 0u && !app_sample_room(&app, READ_SAMPLES)) {
+    r->started_ms = now;   /* for the transfer started below or by reader_done(), if one is */
+    if (r->phase != RD_IDLE) {
+        reader_done(r, now_ms);
+    } else if (r->left != 0u && !app_sample_room(&app, READ_SAMPLES)) {
         /* windows wait for app_tick(): the next samples wait in the FIFO */
     } else if (r->left != 0u) {
         if (r->left >= READ_SAMPLES &&
@@ -353,12 +350,18 @@ static NOINLINE void setup_screen(void)
     say_P(PSTR("# type 'help' for the commands"));
 }
 
-static uint16_t shown;     /* what the OLED shows: 0 = the compass */
-/* When the next compass frame is due, low 16 bits of timebase_ms(): the loop comes by every few
- * ms, and while a calibration screen is up a time that has passed is moved up to the present
- * (still due, as before), so the distance to it stays far below the 32.7 s that a 16-bit
- * signed difference can tell. */
-static uint16_t frame_ms;
+/* The OLED's state between passes, reached through an OPAQUE pointer in loop_once() (2-byte
+ * ldd/std instead of 4-byte lds/sts). */
+typedef struct {
+    uint16_t shown;     /* what the OLED shows: 0 = the compass */
+    /* When the next compass frame is due, low 16 bits of timebase_ms(): the loop comes by
+     * every few ms, and while a calibration screen is up a time that has passed is moved up to
+     * the present (still due, as before), so the distance to it stays far below the 32.7 s
+     * that a 16-bit signed difference can tell. */
+    uint16_t frame_ms;
+} screen_t;
+
+static screen_t screen;
 
 /* One pass of the loop: the work, then the display when it is due. */
 /*
@@ -394,6 +397,8 @@ static void idle(void)
 static NOINLINE void loop_once(void)
 {
     {
+        screen_t *sc = &screen;
+        OPAQUE(sc);
         service();
         /* During a calibration the OLED shows its screen, redrawn only when its state changes;
          * otherwise the compass, a frame every BOARD_FRAME_MS, sent in chunks between sensor
@@ -404,23 +409,23 @@ static NOINLINE void loop_once(void)
         const uint16_t state = !calp_is_running(cp) ? 0u :
             (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4) | 0x100u);
         const uint16_t now = (uint16_t)timebase_ms();
-        const bool due = (int16_t)(uint16_t)(now - frame_ms) >= 0;
+        const bool due = (int16_t)(uint16_t)(now - sc->frame_ms) >= 0;
         if (state != 0u) {
             if (due) {
-                frame_ms = now;   /* still due when the calibration screen is gone */
+                sc->frame_ms = now;   /* still due when the calibration screen is gone */
             }
-            if (state != shown) {
+            if (state != sc->shown) {
                 display_show_cal(&display, cp);
             }
         } else if (due) {
-            frame_ms = (uint16_t)(now + BOARD_FRAME_MS);
+            sc->frame_ms = (uint16_t)(now + BOARD_FRAME_MS);
             compass_view_t view;
             app_compass_view(&app, &view);
             PROFILE_MARK(PROFILE_FRAME);
             display_show_compass(&display, &view);
             PROFILE_MARK(PROFILE_FRAME | PROFILE_END);
         }
-        shown = state;
+        sc->shown = state;
     }
     idle();
 }
@@ -429,7 +434,7 @@ int main(void)
 {
     setup();
     setup_screen();
-    frame_ms = (uint16_t)((uint16_t)timebase_ms() + BOARD_BOOT_SCREEN_MS);
+    screen.frame_ms = (uint16_t)((uint16_t)timebase_ms() + BOARD_BOOT_SCREEN_MS);
     for (;;) {
         loop_once();
     }

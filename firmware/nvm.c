@@ -1,6 +1,7 @@
 /**
  * @file nvm.c
- * @brief EEPROM access through avr-libc <avr/eeprom.h> (1024 B, HARDWARE.md 6.1).
+ * @brief EEPROM access through the EEPROM registers (1024 B, HARDWARE.md 6.1; DS "EEPROM
+ * Data Memory").
  *
  * Addresses at or past NVM_SIZE are ignored: nvm_read returns 0xFF there (the value of an erased
  * cell) so the destination is always fully defined; nvm_update skips them.
@@ -8,7 +9,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include <avr/eeprom.h>
+#include <avr/interrupt.h>
+#include <avr/io.h>
 
 #include "nvm.h"
 #include "status.h"
@@ -31,15 +33,29 @@ static NOINLINE void nvm_walk(bool update, uint16_t addr, uint8_t *buf, uint16_t
         uint8_t value = NVM_ERASED;
         if (room != 0u) {
             room--;
-            uint8_t *cell = (uint8_t *)(uintptr_t)addr;
-            value = eeprom_read_byte(cell);
+            /* the steps of avr-libc's eeprom_read_byte and eeprom_write_byte, inline: one
+             * address set-up for the read and the write (the library's copies cost more flash
+             * than these few instructions) */
+            while ((EECR & _BV(EEPE)) != 0u) {
+                /* a write still running: the address and data registers are its own */
+            }
+            EEAR = addr;
+            EECR |= _BV(EERE);
+            value = EEDR;
             if (update && (value != *buf)) {
                 /* Compared first: an unchanged byte costs neither the 3.3 ms write nor a wear
                  * cycle (HARDWARE.md 6.1: 100,000 cycles per cell). A byte takes 3.3 ms (DS
                  * Table 5-2); a whole record is ~0.4 s, close to the watchdog's 0.5 s: keep it
                  * fed while the EEPROM works. */
                 wdt_kick();
-                eeprom_write_byte(cell, *buf);
+                EEDR = *buf;
+                /* EEPM = 0: erase and write in one operation; EEPE within four cycles of
+                 * EEMPE (DS EECR), so with interrupts off (an out and an sbi) */
+                const uint8_t sreg = SREG;
+                cli();
+                EECR = _BV(EEMPE);
+                EECR |= _BV(EEPE);
+                SREG = sreg;
             }
         }
         if (!update) {

@@ -134,14 +134,14 @@ void twi_init(void)
     TWCR = TWI_CR_IDLE;
 }
 
-/** TWEN = 0 releases SDA and SCL at once; then a fresh TWI and the transfer ended with
- *  @p result (a stuck bus or a time-out). */
+/** TWEN = 0 releases SDA and SCL at once (twi_init() writes TWCR = 0 after the pins' port
+ *  bits, which the TWI overrides while it is enabled); then a fresh TWI, idle, and the transfer
+ *  ended with @p result (a stuck bus or a time-out). */
 static NOINLINE status_t twi_abort(status_t result)
 {
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        TWCR = 0u;
         twi_init();
-        twi_finish((twi_state_t *)&s_twi, result);
+        s_twi.result = result;
     }
     return result;
 }
@@ -247,9 +247,9 @@ status_t twi_recover(void)
 {
     /* TWEN = 0 hands PC4/PC5 back to the port (DS "Overview of the TWI Module"). Open drain by
      * DDR only: DDR = 1 drives low, DDR = 0 releases; PORT stays 0 so a line is never driven
-     * high into the 3.3 V bus (HARDWARE.md 5.3). */
+     * high into the 3.3 V bus (HARDWARE.md 5.3). TWIE goes with TWEN: no TWI interrupt until
+     * twi_init() below, which also leaves the state idle. */
     TWCR = 0u;
-    s_twi.phase = TWI_PH_IDLE;
     twi_pins_release();
     twi_recover_half();
 

@@ -31,7 +31,7 @@ static const uint8_t SIN_Q[31] PROGMEM = {
 /* round(r * sin(a)) for any a >= 0 in tenths (wrapped here); r <= 255 / 2 keeps r * 255 +
  * 128 inside uint16_t. The magnitude is rounded before the sign is applied, so the card is
  * exactly symmetric: a and -a land on mirror-image pixels. */
-typedef char compass_step_check[(STEP_D10 == 30u && QUARTER_D10 + STEP_D10 / 2u <= 915u) ?
+typedef char compass_step_check[(STEP_D10 == 30u && QUARTER_D10 + STEP_D10 / 2u <= 4708u) ?
                                 1 : -1];   /* the multiply in polar() */
 
 static int16_t polar(uint16_t a_d10, uint8_t r)
@@ -46,10 +46,11 @@ static int16_t polar(uint16_t a_d10, uint8_t r)
     if (a_d10 > QUARTER_D10) {
         a_d10 = HALF_D10 - a_d10;
     }
-    /* (a + 15) / 30 as a multiply: x * 1093 >> 15 equals x / 30 for every x <= 915 (a
-     * 16 x 16 bit hardware product instead of a division of about 200 cycles) */
+    /* (a + 15) / 30 as a multiply: x * 2185 >> 16 equals x / 30 for every x <= 4708 (a
+     * 16 x 16 bit hardware product instead of a division of about 200 cycles; its high half
+     * needs no shift) */
     const uint8_t s = PGM_READ_U8(
-        &SIN_Q[(uint16_t)(((uint32_t)(a_d10 + STEP_D10 / 2u) * 1093u) >> 15)]);
+        &SIN_Q[(uint16_t)(((uint32_t)(a_d10 + STEP_D10 / 2u) * 2185u) >> 16)]);
     const int16_t m = (int16_t)(((uint16_t)r * s + 128u) >> 8);
     return neg ? (int16_t)-m : m;
 }

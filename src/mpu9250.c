@@ -160,23 +160,11 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
             vals[V_USER_CTRL] = mpu9250_fifo_reset_ctrl(dev);
         } else if (skip) {
             /* passed over */
-        } else if (op < OP_IDENT) {
-            uint8_t reg = op;
-            if ((reg & FROM_VALS) != 0u) {
-                reg &= (uint8_t)~FROM_VALS;
-                arg = vals[arg];
-            }
-            const status_t st = i2c_reg_write(bus, MPU9250_ADDR, reg, arg);
-            if (st != STATUS_OK) {
-                return st;
-            }
         } else if (op == OP_IDENT) {
             kind = identify(bus);
             if (kind < 0) {
                 return kind;
             }
-        } else if (op == OP_DELAY) {
-            bus->delay_ms(bus->ctx, arg);
         } else if (op == OP_AK_PROBE) {
             /* (vals[V_USER_CTRL], set at OP_TAIL, is the identity's scratch byte) */
             skip = kind == (int8_t)IMU_MPU6500 ||
@@ -188,9 +176,30 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
         } else if (op == OP_AK_DONE) {
             dev->has_mag = true;
         } else {
-            /* AK8963 6.3: >= 100 us between mode changes, even after a failed write */
-            skip = i2c_reg_write(bus, AK8963_ADDR, (uint8_t)(op & 0x0Fu), arg) != STATUS_OK;
-            bus->delay_ms(bus->ctx, AK8963_MODE_WAIT_MS);
+            if (op != OP_DELAY) {
+                /* a register write: the MPU's, or the AK8963's (one call for both) */
+                const bool ak = op > OP_END;
+                uint8_t reg = op;
+                if (ak) {
+                    reg &= 0x0Fu;
+                } else if ((reg & FROM_VALS) != 0u) {
+                    reg &= (uint8_t)~FROM_VALS;
+                    arg = vals[arg];
+                }
+                const status_t st =
+                    i2c_reg_write(bus, ak ? AK8963_ADDR : MPU9250_ADDR, reg, arg);
+                if (!ak) {
+                    if (st != STATUS_OK) {
+                        return st;
+                    }
+                    continue;
+                }
+                /* AK8963 6.3: >= 100 us between mode changes, even after a failed write */
+                skip = st != STATUS_OK;
+                arg = AK8963_MODE_WAIT_MS;
+            }
+            /* OP_DELAY's milliseconds, or the AK8963's mode-change wait */
+            bus->delay_ms(bus->ctx, arg);
         }
     }
     dev->imu = (imu_kind_t)kind;

@@ -87,7 +87,8 @@ void term_fixed(float v, uint8_t decimals)
     /* sign, NaN and the clamp from the bits: |v| orders as its bit pattern does */
     uint32_t bits;
     memcpy(&bits, &v, sizeof bits);
-    const bool neg = (bits >> 31) != 0u;   /* -0 too: it prints as 0 all the same */
+    /* -0 too: it prints as 0 all the same (the sign from the top byte: one register) */
+    const bool neg = ((uint8_t)(bits >> 24) & 0x80u) != 0u;
     bits &= 0x7FFFFFFFu;
     if (bits > 0x7F800000u) {
         term_puts_P(PSTR("nan"));
