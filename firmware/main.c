@@ -16,6 +16,7 @@
 #include "board.h"
 #include "display.h"
 #include "extint.h"
+#include "fault.h"
 #include "mpu9250.h"
 #include "nvm.h"
 #include "pgm.h"
@@ -97,9 +98,13 @@ enum { RD_IDLE = 0, RD_COUNT, RD_DATA, RD_MAG, RD_RESET };
 typedef struct {
     uint8_t phase;          /* RD_*: the transfer on the bus */
     uint8_t left;           /* FIFO samples counted and not read yet (at most 41) */
+    uint8_t fails;          /* IMU transfers failed in a row */
     uint16_t started_ms;
     uint16_t count_ms;
     uint16_t mag_ms;
+    uint16_t samples_ms;    /* when the FIFO last held samples (or, after a set-up that gave
+                               none, BOARD_RESTART_MS - BOARD_STOPPED_MS ahead: the next one) */
+    uint16_t probe_ms;      /* the next bus clear or IMU probe while in fault */
     uint8_t reg[2];
     uint8_t buf[READ_SAMPLES * MPU9250_FIFO_SAMPLE];
     mpu9250_raw_t cur;      /* the latest sample: FIFO data, then the field */
@@ -120,6 +125,8 @@ static reader_t reader;
 #error "reader_done() needs a little-endian target"
 #endif
 
+static void bus_failed(reader_t *r, status_t st);
+
 /* Start the reader's transfer of @p phase from register @p reg: @p rlen bytes into buf, or
  * with rlen = 0 the one write of the reader, reg[0] and the value in reg[1] (the FIFO reset).
  * One copy for the four transfers; reader_step() has set started_ms to the time of the pass.
@@ -130,8 +137,10 @@ static NOINLINE bool reader_begin(uint8_t phase, uint8_t reg, uint8_t rlen)
     OPAQUE(r);
     r->reg[0] = reg;
     r->phase = phase;
-    if (twi_start(MPU9250_ADDR, r->reg, (rlen == 0u) ? 2u : 1u, r->buf, rlen) != STATUS_OK) {
+    const status_t st = twi_start(MPU9250_ADDR, r->reg, (rlen == 0u) ? 2u : 1u, r->buf, rlen);
+    if (st != STATUS_OK) {
         reader.phase = RD_IDLE;
+        bus_failed(&reader, st);
         return false;
     }
     return true;
@@ -142,15 +151,28 @@ static void reader_done(reader_t *r, uint32_t now)
 {
     const uint8_t phase = r->phase;
     r->phase = RD_IDLE;
-    if (twi_result() != STATUS_OK) {
+    const status_t st = twi_result();
+    if (st != STATUS_OK) {
         r->left = 0u;   /* count again next time */
+        bus_failed(r, st);
         return;
     }
+    r->fails = 0u;
     mpu9250_raw_t *cur = &r->cur;
     if (phase == RD_COUNT) {
         PROFILE_MARK(PROFILE_READ);   /* counts the FIFO counts */
         PROFILE_MARK(PROFILE_READ | PROFILE_END);
         const uint16_t n = (uint16_t)(((uint16_t)(r->buf[0] & 0x1Fu) << 8) | r->buf[1]);
+        /* Two samples or more: the IMU makes samples (one may wait for the next; a full
+         * FIFO after a long wait elsewhere counts too). Fewer for BOARD_STOPPED_MS: it
+         * does not (recover() sets it up again). */
+        if (n >= READ_SAMPLES * MPU9250_FIFO_SAMPLE) {
+            r->samples_ms = (uint16_t)now;
+            fault_end(&app.fault, FAULT_IMU, FAULT_STOPPED);
+        } else if ((int16_t)(uint16_t)((uint16_t)now - r->samples_ms) >
+                   (int16_t)BOARD_STOPPED_MS) {
+            fault_raise(&app.fault, FAULT_IMU, FAULT_STOPPED);
+        }
         /* n / 12 and n % 12 come from one division; with n % 12 = 0, n > 500 is n / 12 > 41 */
         const uint16_t samples = n / MPU9250_FIFO_SAMPLE;
         if (n % MPU9250_FIFO_SAMPLE != 0u ||
@@ -186,26 +208,109 @@ static void reader_done(reader_t *r, uint32_t now)
     }
 }
 
-static void reader_step(reader_t *r, uint32_t now_ms)
+/*
+ * Faults on the bus. A transfer that failed with a bus error (lost arbitration: SDA held low)
+ * or ran out of time gets a bus clear at once; SDA still low after it is the bus's fault, and
+ * until SDA comes back nothing else is tried. NACKs (and bus errors) of the IMU in a row are
+ * the IMU's fault. Either way the samples stop: the app starts its estimates over when they
+ * come back, rather than carry on from an attitude that missed the time between.
+ */
+static void sensors_lost(void)
 {
-    if (imu.imu == IMU_NONE) {
+    app_sensors_restarted(&app);
+}
+
+static void bus_failed(reader_t *r, status_t st)
+{
+    if (st != STATUS_NACK && twi_recover() != STATUS_OK) {
+        fault_raise(&app.fault, FAULT_I2C, FAULT_SDA_LOW);
+        sensors_lost();
         return;
     }
+    if (r != 0 && ++r->fails >= BOARD_IMU_FAILS && imu.imu != IMU_NONE) {
+        fault_raise(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
+        sensors_lost();
+    }
+}
+
+/* The IMU's whole set-up again (a replugged chip is in its power-on state; one that only
+ * missed some transfers is reset to a known one). The calibration lives in the app, so it
+ * applies again with the first sample. */
+static void restart_imu(reader_t *r)
+{
+    if (mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT) == STATUS_OK) {
+        fault_end(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
+        sensors_lost();   /* the magnetometer may have come or gone */
+    }
+    r->left = 0u;
+    r->fails = 0u;
+    r->samples_ms = (uint16_t)timebase_ms();
+}
+
+/* Whether the reader waits for recover(): no IMU found yet, SDA low, an IMU that does not
+ * answer. (One that makes no samples is still read: its counts tell when they come back.) */
+static bool in_fault(void)
+{
+    return imu.imu == IMU_NONE || fault_on(&app.fault, FAULT_I2C) ||
+           app.fault.reason[FAULT_IMU] == FAULT_NO_ANSWER;
+}
+
+/* In fault (or with no IMU found yet), from the loop: every BOARD_PROBE_MS a bus clear while
+ * SDA is low, else one read of WHO_AM_I, and the set-up once the IMU answers; an IMU that
+ * answers but makes no samples (a reset of its own, a stuck chip) is set up again every
+ * BOARD_RESTART_MS. The set-up blocks for about 20 ms (its resets' waits). */
+static NOINLINE void recover(void)
+{
+    reader_t *r = &reader;
+    const bool stopped = app.fault.reason[FAULT_IMU] == FAULT_STOPPED;
+    if ((!in_fault() && !stopped) || twi_is_busy()) {
+        return;
+    }
+    const uint16_t now = (uint16_t)timebase_ms();
+    if ((int16_t)(uint16_t)(now - r->probe_ms) < 0) {
+        return;
+    }
+    r->probe_ms = (uint16_t)(now + BOARD_PROBE_MS);
+    if (stopped) {
+        r->probe_ms = (uint16_t)(now + BOARD_RESTART_MS);
+        sensors_lost();
+        restart_imu(r);
+        return;
+    }
+    if (fault_on(&app.fault, FAULT_I2C)) {
+        if (twi_recover() != STATUS_OK) {
+            return;
+        }
+        fault_end(&app.fault, FAULT_I2C, FAULT_SDA_LOW);
+        if (imu.imu != IMU_NONE && !fault_on(&app.fault, FAULT_IMU)) {
+            r->samples_ms = now;   /* a full FIFO is emptied by the count's check */
+            return;
+        }
+    }
+    if (mpu9250_probe(&bus) == STATUS_OK) {
+        restart_imu(r);
+    }
+}
+
+static void reader_step(reader_t *r, uint32_t now_ms)
+{
     const uint16_t now = (uint16_t)now_ms;
     if (twi_is_busy()) {
         /* the reader's transfer, bounded (twi_wait() aborts and resets the TWI on time-out),
          * or the display's */
         if (r->phase != RD_IDLE && (uint16_t)(now - r->started_ms) > BOARD_READ_LIMIT_MS) {
             const status_t st = twi_wait();
-            (void)st;
             r->phase = RD_IDLE;
             r->left = 0u;
+            bus_failed(r, st);
         }
         return;
     }
     r->started_ms = now;   /* for the transfer started below or by reader_done(), if one is */
     if (r->phase != RD_IDLE) {
         reader_done(r, now_ms);
+    } else if (in_fault()) {
+        /* recover() (from the loop, not from inside a display transfer) */
     } else if (r->left != 0u && !app_sample_room(&app, READ_SAMPLES)) {
         /* windows wait for app_tick(): the next samples wait in the FIFO */
     } else if (r->left != 0u) {
@@ -242,6 +347,7 @@ static NOINLINE void serve_sensor(void)
 static NOINLINE void service(void)
 {
     serve_sensor();
+    recover();
     int16_t c;
     while ((c = uart_getc()) >= 0) {
         app_feed_byte(&app, (uint8_t)c);
@@ -266,18 +372,28 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
     do {
         serve_sensor();
     } while (twi_is_busy() || reader.phase != RD_IDLE);
-    const status_t st = twi_start(addr, wdata, wlen, rdata, rlen);
-    if (st != STATUS_OK) {
-        return st;
-    }
-    const uint16_t t0 = (uint16_t)timebase_ms();   /* a bound of ms: 16 bits (reader_t) */
-    while (twi_is_busy()) {
-        serve_sensor();
-        if ((uint16_t)((uint16_t)timebase_ms() - t0) > BOARD_READ_LIMIT_MS) {
-            return twi_wait();   /* bounded: aborts and resets the TWI on time-out */
+    status_t st = STATUS_BUS;   /* nothing goes out while SDA is held low */
+    if (!fault_on(&app.fault, FAULT_I2C)) {
+        st = twi_start(addr, wdata, wlen, rdata, rlen);
+        if (st == STATUS_OK) {
+            const uint16_t t0 = (uint16_t)timebase_ms();   /* a bound of ms: 16 bits */
+            /* nothing else may start a transfer before this one's result is taken */
+            while (twi_is_busy() &&
+                   (uint16_t)((uint16_t)timebase_ms() - t0) <= BOARD_READ_LIMIT_MS) {
+            }
+            /* bounded: aborts and resets the TWI on time-out */
+            st = twi_wait();
+        }
+        if (st == STATUS_NACK) {
+            /* (not while display_probe() looks for one that is missing) */
+            if (display.present) {
+                fault_raise(&app.fault, FAULT_OLED, FAULT_NO_ANSWER);
+            }
+        } else if (st != STATUS_OK) {
+            bus_failed(0, st);
         }
     }
-    return twi_result();
+    return st;
 }
 
 /* Set-up and the loop are kept out of main(): whatever gcc inlines into main() stays on the
@@ -320,6 +436,8 @@ static NOINLINE void setup(void)
     app_report_boot(&app, reset_name_P(wdt_reset_cause()));
     if (dev->imu == IMU_NONE) {
         say_P(PSTR("# no IMU at 0x68: check SDA A4, SCL A5, power"));
+        /* looked for again every BOARD_PROBE_MS: one plugged in later is set up */
+        fault_raise(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
     } else if (!dev->has_mag) {
         say_P(PSTR("# no magnetometer: no heading"));
     }
@@ -348,6 +466,7 @@ static NOINLINE void setup_screen(void)
         }
     }
     say_P(PSTR("# type 'help' for the commands"));
+    reader.samples_ms = (uint16_t)timebase_ms();
 }
 
 /* The OLED's state between passes, reached through an OPAQUE pointer in loop_once() (2-byte
@@ -359,6 +478,7 @@ typedef struct {
      * the present (still due, as before), so the distance to it stays far below the 32.7 s
      * that a 16-bit signed difference can tell. */
     uint16_t frame_ms;
+    uint16_t probe_ms;  /* the next set-up of a missing display */
 } screen_t;
 
 static screen_t screen;
@@ -409,6 +529,16 @@ static NOINLINE void loop_once(void)
         const uint16_t state = !calp_is_running(cp) ? 0u :
             (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4) | 0x100u);
         const uint16_t now = (uint16_t)timebase_ms();
+        if (!display.present && (int16_t)(uint16_t)(now - sc->probe_ms) >= 0 &&
+            !fault_on(&app.fault, FAULT_I2C)) {
+            /* a display that stopped answering, or none at boot: set it up when it answers,
+             * and draw the present screen again */
+            sc->probe_ms = (uint16_t)(now + BOARD_OLED_PROBE_MS);
+            if (display_probe(&display)) {
+                fault_end(&app.fault, FAULT_OLED, FAULT_NO_ANSWER);
+                sc->shown = 0xFFFFu;
+            }
+        }
         const bool due = (int16_t)(uint16_t)(now - sc->frame_ms) >= 0;
         if (state != 0u) {
             if (due) {

@@ -13,6 +13,7 @@
 #include "cal_store.h"
 #include "calib.h"
 #include "compass.h"
+#include "fault.h"
 #include "fusion.h"
 #include "line_reader.h"
 #include "motioncal.h"
@@ -36,6 +37,9 @@ typedef enum {
 #define APP_RATE_DEFAULT_HZ 10u
 #define APP_RATE_MIN_HZ     1u
 #define APP_RATE_MAX_HZ     100u
+#define APP_FAULT_HOLD_MS   500u   /**< a saturated or overflowing reading's fault lasts this */
+#define APP_STUCK_MS        1000u  /**< unchanged data this long is a stuck sensor ... */
+#define APP_ALIVE_MS        100u   /**< ... while the other one changed this recently */
 
 typedef struct {
     /* The bytes, flags and times first: within the 0..63 displacement of an ldd/std, for the
@@ -88,6 +92,14 @@ typedef struct {
     calp_t calp;               /**< the running calibration procedure, if any */
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
     line_reader_t line;
+    fault_t fault;             /**< the devices in fault (the bus's are set by the firmware) */
+    /** The data checks (app_on_sample, app_tick): when the accelerometer and gyro bytes last
+     *  changed, when the field last did, and the last reading at the end of its range (IMU)
+     *  or with the overflow flag (AK8963). */
+    uint32_t imu_changed_ms;
+    uint32_t mag_changed_ms;
+    uint32_t saturated_ms;
+    uint32_t overflow_ms;
 } app_t;
 
 /**
@@ -105,6 +117,13 @@ const char *app_cal_name_P(cal_status_t cal);
 
 /** @brief Print the @boot event; @p reset_P is "power", "external", "wdt" or "brownout". */
 void app_report_boot(const app_t *app, const char *reset_P);
+
+/**
+ * @brief The samples stopped or start again (a fault of the bus or the IMU, a new set-up of the
+ * IMU): the estimates and records start over from the next samples, as after reset, with the
+ * calibration in force; whether there is a magnetometer is taken from the driver again.
+ */
+void app_sensors_restarted(app_t *app);
 
 /** @brief Feed one received byte (commands run when their line ends). */
 void app_feed_byte(app_t *app, uint8_t byte);

@@ -54,6 +54,8 @@ typedef struct {
     int16_t roll_d10;     /**< roll, tenths of a degree, -1800..1800 */
     int16_t pitch_d10;    /**< pitch, tenths of a degree, -900..900 */
     uint8_t flags;        /**< COMPASS_CAL | COMPASS_FAULT | COMPASS_STREAM | COMPASS_NO_MAG */
+    const char *fault_P;  /**< with COMPASS_FAULT: the device in fault (flash), shown in place
+                               of the calibration mark; NULL: the mark alone */
 } compass_view_t;
 
 /**

@@ -23,6 +23,9 @@ typedef struct {
 /** @brief Set up the SSD1306; without an answer the display is marked absent. */
 void display_init(display_t *d, const i2c_bus_t *bus);
 
+/** @brief Set the display up again on its bus (after it stopped answering): whether it did. */
+bool display_probe(display_t *d);
+
 /** @brief Boot screen: firmware version and what was detected. */
 void display_show_boot(display_t *d, const mpu9250_t *imu, cal_status_t cal);
 

@@ -67,6 +67,9 @@ typedef struct {
     bool mag_overflow;       /**< ST2.HOFL: the measurement is invalid */
 } mpu9250_raw_t;
 
+/** @brief One read of WHO_AM_I: STATUS_OK when something answers at MPU9250_ADDR. */
+status_t mpu9250_probe(const i2c_bus_t *bus);
+
 /**
  * @brief Probe, reset and configure the IMU and its magnetometer.
  * @return STATUS_OK with dev->imu and dev->has_mag set (an MPU6500, or an AK8963 that does not

@@ -3,6 +3,7 @@
  * @brief Commands, boot report and data records (PROTOCOL.md).
  */
 #include <math.h>
+#include <stdint.h>
 #include <stddef.h>
 #include <string.h>
 #include "app.h"
@@ -140,6 +141,29 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
     app->rate_hz = APP_RATE_DEFAULT_HZ;
     fusion_init(&app->fus);
     gyro_constants(app);
+    /* no reading at the end of a range, no overflow: both long ago */
+    app->saturated_ms = app->overflow_ms = (uint32_t)0u - 2u * APP_FAULT_HOLD_MS;
+}
+
+void app_sensors_restarted(app_t *app)
+{
+    app_t *a = app;
+    OPAQUE(a);
+    const bool had_mag = a->mag_fitted;
+    const bool mag = app->dev->has_mag;
+    a->mag_fitted = mag;
+    if (mag) {
+        fault_end(&app->fault, FAULT_MAG, FAULT_NO_ANSWER);
+    } else if (had_mag) {
+        fault_raise(&app->fault, FAULT_MAG, FAULT_NO_ANSWER);
+    }
+    /* the windows, the prediction's sums and the record's, from the next sample on */
+    memset(app->win, 0, sizeof app->win);
+    a->win_n = a->pair_n = a->win_ready = a->corr_n = a->corr_samples = 0u;
+    a->win_mag = a->corr_mag = a->have_sample = a->have_mag = a->gyr_started = false;
+    rec_clear(app);
+    fusion_reset(&app->fus);
+    app->imu_changed_ms = app->mag_changed_ms = a->last_ms;
 }
 
 static void key_P(const char *key_P, const char *value_P)
@@ -597,6 +621,10 @@ void app_feed_byte(app_t *app, uint8_t byte)
     }
 }
 
+/* accel, temp and gyro: one run of mpu9250_raw_t */
+#define RAW_IMU_BYTES (offsetof(mpu9250_raw_t, gyro) + sizeof(int16_t[3]) - \
+                       offsetof(mpu9250_raw_t, accel))
+
 /* Add n floats to the sums of the record period, from rec[first] on. */
 static NOINLINE void rec_add(app_t *app, uint8_t first, const float *src, uint8_t n)
 {
@@ -727,9 +755,25 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
     OPAQUE(a);
     const mpu9250_t *dev = a->dev;
+    PROFILE_MARK(PROFILE_SAMPLE);
+    /* the data checks' times (app_tick() judges them): the bytes of accel, temp and gyro
+     * against the last sample's, any of them at the end of its range, the field's flags */
+    if (memcmp(raw->accel, app->raw.accel, RAW_IMU_BYTES) != 0) {
+        app->imu_changed_ms = now_ms;
+    }
+    for (const int16_t *v = raw->accel; v < raw->accel + RAW_IMU_BYTES / 2u; v++) {
+        if (*v == INT16_MAX || *v == INT16_MIN) {
+            app->saturated_ms = now_ms;
+        }
+    }
+    if (raw->mag_new) {
+        app->mag_changed_ms = now_ms;
+    }
+    if (raw->mag_overflow) {
+        app->overflow_ms = now_ms;
+    }
     app->raw = *raw;
     a->last_ms = now_ms;
-    PROFILE_MARK(PROFILE_SAMPLE);
     /* every sample: the window sums and the prediction's gyro sums; every APP_PREDICT_N
      * samples: the prediction */
     {
@@ -884,7 +928,9 @@ NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
     if (a->cal == CAL_LOADED && (app->calib.flags & all) == all) {
         fl |= COMPASS_CAL;
     }
-    if (a->dev->imu == IMU_NONE) {
+    const char *fault_P = fault_first_P(&app->fault);
+    view->fault_P = fault_P;
+    if (fault_P != 0) {
         fl |= COMPASS_FAULT;
     }
     if (!mag) {
@@ -930,6 +976,42 @@ static NOINLINE void record_angles(const app_t *app, bool sensors)
     term_eol();
 }
 
+/* A data check's verdict: raise the fault, or end it (neither: it stays as it is). */
+static NOINLINE void judge(app_t *app, fault_dev_t dev, fault_reason_t why, bool raise,
+                           bool end)
+{
+    if (raise) {
+        fault_raise(&app->fault, dev, why);
+    } else if (end) {
+        fault_end(&app->fault, dev, why);
+    }
+}
+
+/*
+ * The sensor data's own faults. A reading at the end of its range (saturated) or a field
+ * flagged as overflowing: for APP_FAULT_HOLD_MS after the last one. Stuck: bytes that do not
+ * change for APP_STUCK_MS are no real sensor's (the noise of the MPU9250 and the AK8963 alone
+ * moves their last bits at every sample), but a noise-free sensor at rest is also steady: a
+ * sensor counts as stuck only while the other one shows that the board's data is alive. So a
+ * steady accelerometer and gyro are the IMU's fault while the field keeps changing, and a
+ * steady field is the magnetometer's while the accelerometer and gyro keep changing.
+ */
+static void data_checks(app_t *app, uint32_t now)
+{
+    const uint32_t imu_quiet = now - app->imu_changed_ms;
+    const uint32_t mag_quiet = now - app->mag_changed_ms;
+    const bool sat = now - app->saturated_ms < APP_FAULT_HOLD_MS;
+    judge(app, FAULT_IMU, FAULT_SATURATED, sat, !sat);
+    judge(app, FAULT_IMU, FAULT_STUCK, imu_quiet >= APP_STUCK_MS && mag_quiet < APP_ALIVE_MS,
+          imu_quiet < APP_STUCK_MS);
+    if (app->mag_fitted) {
+        const bool ovf = now - app->overflow_ms < APP_FAULT_HOLD_MS;
+        judge(app, FAULT_MAG, FAULT_OVERFLOW, ovf, !ovf);
+        judge(app, FAULT_MAG, FAULT_STOPPED,
+              mag_quiet >= APP_STUCK_MS && imu_quiet < APP_ALIVE_MS, mag_quiet < APP_STUCK_MS);
+    }
+}
+
 bool app_sample_room(const app_t *app, uint8_t n)
 {
     if (app->win_ready == 0u) {
@@ -956,6 +1038,7 @@ void app_tick(app_t *app, uint32_t now_ms)
         window_done(app);
         PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
     }
+    data_checks(app, now_ms);
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
         line2_P(BAD_PACKET, PSTR("packet cut short: ignored"));
     }

@@ -100,8 +100,9 @@ static void angle_line(gfx_page_t *pg, uint8_t y, const char *label_P, int16_t v
     gfx_text(pg, (int16_t)(GFX_WIDTH - GFX_FONT_ADVANCE * (end - p)), y, p, 1u);
 }
 
-static void status_marks(gfx_page_t *pg, uint8_t flags)
+static void status_marks(gfx_page_t *pg, const compass_view_t *v)
 {
+    const uint8_t flags = v->flags;
     /* the marks and the fault's inverted cell (8 rows from a page boundary) lie in one page:
      * the other pages skip the calls, which would draw nothing there */
 #if (COMPASS_STATUS_Y % GFX_PAGE_ROWS) != 0
@@ -114,6 +115,9 @@ static void status_marks(gfx_page_t *pg, uint8_t flags)
     const char *cal = PSTR("UNCAL");
     if ((flags & COMPASS_CAL) != 0u) {
         cal += 2;
+    }
+    if ((flags & COMPASS_FAULT) != 0u && v->fault_P != 0) {
+        cal = v->fault_P;   /* which device: "imu", "mag", "oled" or "i2c" */
     }
     compass_text_P(pg, COMPASS_PANEL_X, COMPASS_STATUS_Y, cal);
     if ((flags & COMPASS_FAULT) != 0u) {
@@ -161,7 +165,7 @@ void compass_scene(gfx_page_t *pg, const compass_view_t *v)
     gfx_circle(pg, COMPASS_CX, COMPASS_CY, COMPASS_ROSE_R, true);
     /* lubber mark: the board's nose, fixed at the top of the rose */
     gfx_vline(pg, COMPASS_CX, COMPASS_CY - COMPASS_ROSE_R + 1, 3, true);
-    status_marks(pg, v->flags);
+    status_marks(pg, v);
     /* the heading: "---" from flash, or the digits from RAM, drawn by one call (every text
      * and the card only set pixels, so the order they are drawn in does not matter) */
     const char *hdg = PSTR("---");

@@ -65,11 +65,17 @@ static NOINLINE void display_draw(display_t *d, scene_fn scene, const void *arg,
     }
 }
 
+bool display_probe(display_t *d)
+{
+    d->present = (ssd1306_init(d->bus) == STATUS_OK);
+    return d->present;
+}
+
 void display_init(display_t *d, const i2c_bus_t *bus)
 {
     d->bus = bus;
     d->between_pages = 0;
-    d->present = (ssd1306_init(bus) == STATUS_OK);
+    (void)display_probe(d);
 }
 
 /* The boot screen's values (IMU, MAG, CAL), chosen once for its eight pages */

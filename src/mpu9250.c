@@ -206,6 +206,12 @@ status_t mpu9250_init(mpu9250_t *dev, const i2c_bus_t *bus, const mpu9250_config
     return STATUS_OK;
 }
 
+status_t mpu9250_probe(const i2c_bus_t *bus)
+{
+    uint8_t who;
+    return i2c_reg_read(bus, MPU9250_ADDR, MPU9250_REG_WHO_AM_I, &who, 1u);
+}
+
 uint8_t mpu9250_burst_len(const mpu9250_t *dev)
 {
     return dev->has_mag ? MPU9250_BURST_LEN : 15u;

@@ -120,12 +120,24 @@ static void test_display_sends_chunks_of_at_most_17_bytes(void)
     CHECK_EQ_INT(max_transfer, 17);
 }
 
+/* A fault names its device where the calibration mark is, beside the inverted "!". */
+static void test_display_compass_names_the_device_in_fault(void)
+{
+    display_t d;
+    memset(frame, 0, sizeof frame);
+    display_init(&d, &oled_bus);
+    const compass_view_t v = { 900, 0, 0, COMPASS_CAL | COMPASS_FAULT, "imu" };
+    display_show_compass(&d, &v);
+    CHECK(shows(COMPASS_PANEL_X, COMPASS_STATUS_Y, "imu"));
+    CHECK(!shows(COMPASS_PANEL_X, COMPASS_STATUS_Y, "CAL"));
+}
+
 static void test_display_compass_screen(void)
 {
     display_t d;
     memset(frame, 0, sizeof frame);
     display_init(&d, &oled_bus);
-    const compass_view_t v = { 900, -125, 300, COMPASS_CAL | COMPASS_STREAM };
+    const compass_view_t v = { 900, -125, 300, COMPASS_CAL | COMPASS_STREAM, 0 };
     display_show_compass(&d, &v);
     CHECK(shows(COMPASS_PANEL_X, COMPASS_STATUS_Y, "CAL"));
     CHECK(shows(COMPASS_STREAM_X, COMPASS_STATUS_Y, "S"));
@@ -177,6 +189,7 @@ int main(void)
     RUN(test_display_boot_screen_names_detected_sensors);
     RUN(test_display_sends_chunks_of_at_most_17_bytes);
     RUN(test_display_compass_screen);
+    RUN(test_display_compass_names_the_device_in_fault);
     RUN(test_display_absent_is_marked_and_skipped);
     RUN(test_display_cal_screen_shows_faces_left_and_coverage);
     return unit_summary();
