@@ -383,6 +383,10 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
             }
             /* bounded: aborts and resets the TWI on time-out */
             st = twi_wait();
+            /* then the sensor's transfers that are due, before anything else */
+            do {
+                serve_sensor();
+            } while (twi_is_busy() || reader.phase != RD_IDLE);
         }
         if (st == STATUS_NACK) {
             /* (not while display_probe() looks for one that is missing) */

@@ -761,10 +761,15 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     if (memcmp(raw->accel, app->raw.accel, RAW_IMU_BYTES) != 0) {
         app->imu_changed_ms = now_ms;
     }
-    for (const int16_t *v = raw->accel; v < raw->accel + RAW_IMU_BYTES / 2u; v++) {
+    const int16_t *v = raw->accel;
+    for (uint8_t n = 0u; n < 6u; n++) {
+        if (n == 3u) {
+            v = raw->gyro;
+        }
         if (*v == INT16_MAX || *v == INT16_MIN) {
             app->saturated_ms = now_ms;
         }
+        v++;
     }
     if (raw->mag_new) {
         app->mag_changed_ms = now_ms;
@@ -1036,9 +1041,9 @@ void app_tick(app_t *app, uint32_t now_ms)
     if (a->win_ready != 0u) {
         PROFILE_MARK(PROFILE_WINDOW);
         window_done(app);
+        data_checks(app, now_ms);   /* with the windows: while samples come */
         PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
     }
-    data_checks(app, now_ms);
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
         line2_P(BAD_PACKET, PSTR("packet cut short: ignored"));
     }
