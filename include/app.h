@@ -50,6 +50,7 @@ typedef struct {
     uint32_t next_record_ms;
     bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     uint32_t last_ms;          /**< time of the last sample */
+    uint8_t rx_ms;             /**< low 8 bits of last_ms when the last byte came in */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
@@ -105,6 +106,10 @@ const char *app_cal_name_P(cal_status_t cal);
 
 /** @brief Print the @boot event; @p reset_P is "power", "external", "wdt" or "brownout". */
 void app_report_boot(const app_t *app, const char *reset_P);
+
+/** A line holding a byte no keyboard types, followed by this much silence, is ended by
+ *  app_tick() as its newline would end it (app.c, app_tick). */
+#define APP_RX_SILENCE_MS 100u
 
 /** @brief Feed one received byte (commands run when their line ends). */
 void app_feed_byte(app_t *app, uint8_t byte);

@@ -16,6 +16,8 @@ typedef struct {
     uint8_t len;
     bool too_long;   /**< the current line passed the limit: swallow until its end */
     bool after_cr;   /**< the previous byte was \r: a \n now ends nothing */
+    bool untyped;    /**< the current line holds a byte no keyboard types (a control byte
+                          other than TAB, CR and LF, or one above 0x7E), kept or not */
 } line_reader_t;
 
 typedef enum {

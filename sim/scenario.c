@@ -584,6 +584,26 @@ static int parse_tumble(step_t *st, cursor_t *c, int line, char *err, size_t el)
     return 0;
 }
 
+static int parse_send_random(step_t *st, cursor_t *c, int line, char *err, size_t el)
+{
+    static const char usage[] = "send_random <seconds> [seed=<n>]";
+    char w[64];
+    st->n = 1;
+    if (!num_word(c, &st->secs) || st->secs <= 0.0 || st->secs > 1e5) {
+        set_err(err, el, line, "%s (0 < seconds <= 1e5)", usage);
+        return -1;
+    }
+    while (word(c, w, sizeof(w))) {
+        if (strncmp(w, "seed=", 5) != 0 || !to_long(w + 5, &st->n) || st->n < 0
+            || st->n > 0xFFFFFFFFL) {
+            set_err(err, el, line, "send_random: unexpected '%s' (%s, seed 0..4294967295)", w,
+                    usage);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 static int parse_sendraw(step_t *st, cursor_t *c, int line, char *err, size_t el)
 {
     char w[16];
@@ -767,6 +787,10 @@ static int parse_step(scenario_t *s, step_t *st, const char *text, int line, cha
     if (strcmp(kw, "sendraw") == 0) {
         st->kind = STEP_SENDRAW;
         return parse_sendraw(st, &c, line, err, el);
+    }
+    if (strcmp(kw, "send_random") == 0) {
+        st->kind = STEP_SEND_RANDOM;
+        return parse_send_random(st, &c, line, err, el);
     }
     if (strcmp(kw, "expect") == 0 || strcmp(kw, "expect_line") == 0
         || strcmp(kw, "reject") == 0) {

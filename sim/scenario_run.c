@@ -15,6 +15,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <simavr/sim_time.h>
 
 #define MAX_LOOP_DEPTH 16
 #define DIAG_LINES 20
@@ -817,6 +818,62 @@ static int exec_send(exec_t *x, const step_t *st)
     return EXEC_OK;
 }
 
+/* Random bytes on the wire at the full rate of the receiver's own setting, for <seconds>. */
+static int exec_send_random(exec_t *x, const step_t *st, uint64_t t0)
+{
+    board_t *b = x->b;
+    uart_bridge_t *ub = b->uart;
+    uart_frame_t f;
+    /* what earlier steps sent is on the line first: the firmware takes it (simavr's pace),
+     * then the noise starts */
+    int rc = EXEC_OK;
+    while (rc == EXEC_OK && !uart_bridge_rx_idle(ub) && board_now_ns(b) - t0 < 2000000000u) {
+        rc = exec_run(x, board_now_ns(b) + 1000000u, NULL, NULL);
+    }
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    if (!uart_bridge_rx_idle(ub)) {
+        return exec_fail(x, "send_random: input sent before is not taken after 2 s");
+    }
+    if (uart_bridge_frame_format(ub, &f) != 0) {
+        return exec_fail(x, "send_random: the firmware's receiver is off (RXEN0 = 0) or not "
+                         "asynchronous: no baud rate to send at");
+    }
+    const uint64_t frames =
+        (uint64_t)floor(st->secs * (double)b->avr->frequency / (double)f.frame_cycles);
+    if (frames == 0) {
+        return exec_fail(x, "send_random: %g s is shorter than one frame", st->secs);
+    }
+    x->cursor = uart_bridge_line_end(ub);
+    if (uart_bridge_noise_start(ub, frames, (uint32_t)st->n, f.frame_cycles) != 0) {
+        return exec_fail(x, "send_random: cannot start");
+    }
+    /* the last frame ends frames * frame_cycles from now (later if typed bytes go between) */
+    rc = exec_run(x, board_now_ns(b) + avr_cycles_to_nsec(b->avr, frames * f.frame_cycles),
+                  NULL, NULL);
+    while (rc == EXEC_OK && uart_bridge_noise_active(ub)) {
+        rc = exec_run(x, board_now_ns(b) + 1000000u, NULL, NULL);
+    }
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    const uart_noise_stats_t *n = uart_bridge_noise_stats(ub);
+    const double span_s = (double)(n->end_cycle - n->start_cycle) / (double)b->avr->frequency;
+    char queued[48] = "";
+    if (n->queued != 0) {
+        snprintf(queued, sizeof(queued), " (and %llu queued bytes)",
+                 (unsigned long long)n->queued);
+    }
+    board_note(b, "send_random: %llu bytes%s in %.3f s, seed %ld: %.0f baud, %u-bit frames, "
+               "%.0f bytes/s; %llu lost by overrun, %llu with the receiver off; at most %u "
+               "unread when a frame ended", (unsigned long long)n->random, queued, span_s,
+               st->n, f.baud, f.bits, f.baud / (double)f.bits,
+               (unsigned long long)n->lost_overrun, (unsigned long long)n->lost_rx_off,
+               (unsigned)n->max_waiting);
+    return EXEC_OK;
+}
+
 static int exec_step(exec_t *x, const step_t *st, size_t *next)
 {
     board_t *b = x->b;
@@ -861,6 +918,8 @@ static int exec_step(exec_t *x, const step_t *st, size_t *next)
     case STEP_SEND:
     case STEP_SENDRAW:
         return exec_send(x, st);
+    case STEP_SEND_RANDOM:
+        return exec_send_random(x, st, t0);
     case STEP_EXPECT:
     case STEP_EXPECT_LINE: {
         board_run_t how = BOARD_RUN_TIME;

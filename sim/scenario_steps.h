@@ -25,6 +25,7 @@ typedef enum {
     STEP_ACCEL,
     STEP_SEND,
     STEP_SENDRAW,
+    STEP_SEND_RANDOM,
     STEP_EXPECT,
     STEP_EXPECT_LINE,
     STEP_REJECT,
@@ -77,7 +78,8 @@ typedef struct {
                                 check_rms: roll, pitch, heading, yaw (ANG_*; < 0 = not
                                 checked); check_truth: gyro, accel, mag (< 0 = not asked) */
     double mean_tol[3];      /* check_cal: signed mean error per component; < 0 = off */
-    long n;                  /* records, loop count, cut count, nack n, clocks, tumble seed */
+    long n;                  /* records, loop count, cut count, nack n, clocks, tumble and
+                                send_random seed */
     int acc;                 /* check_angles into= / check_rms / check_drift (the later
                                 window): accumulator, -1 = none */
     int acc_from;            /* check_drift: the earlier window's accumulator */

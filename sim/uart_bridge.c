@@ -4,7 +4,8 @@
  * simavr 1.6 (simavr/sim/avr_uart.c): UART_IRQ_OUTPUT carries each byte written to UDR0;
  * UART_IRQ_OUT_XON is raised on every status poll and UDR0 read that finds the receive FIFO
  * empty (so its callback must stay cheap); UART_IRQ_OUT_XOFF(1) when the FIFO is full. The
- * FIFO holds 63 bytes and is drained at the configured baud rate.
+ * FIFO holds 63 bytes and is drained at the configured baud rate. Random frames
+ * (send_random) bypass XON/XOFF: a cycle timer raises UART_IRQ_INPUT once per frame time.
  */
 #include "uart_bridge.h"
 
@@ -17,10 +18,36 @@
 #include <termios.h>
 #include <unistd.h>
 #include <simavr/avr_uart.h>
+#include <simavr/sim_cycle_timers.h>
 #include <simavr/sim_time.h>
 
 #define LINE_MAX_LEN 4096u
 #define OUTBUF_MAX   65536u
+
+/* USART0 of the ATmega328P (DS "Register Description"): data addresses and bits */
+#define REG_UCSR0A 0xC0u
+#define REG_UCSR0B 0xC1u
+#define REG_UCSR0C 0xC2u
+#define REG_UBRR0L 0xC4u
+#define REG_UBRR0H 0xC5u
+#define BIT_U2X0   0x02u  /* UCSR0A */
+#define BIT_RXEN0  0x10u  /* UCSR0B */
+#define BIT_UCSZ02 0x04u  /* UCSR0B */
+#define BIT_UPM01  0x20u  /* UCSR0C: parity on */
+#define BIT_USBS0  0x08u  /* UCSR0C: two stop bits */
+
+/* simavr works out the receiver's frame time only when UBRR0L is written, from U2X0 and the
+ * character size at that moment, and counts a parity bit that is not there: the firmware sets
+ * U2X0 after UBRR0L, so simavr hands it a received byte every 2,992 cycles (5,348 a second)
+ * instead of every 1,360 (11,765). XON-paced input does not mind; random frames at the wire
+ * rate would mostly be lost by that alone. While they run, the receiver is given the true
+ * frame time (set again at every frame: a reset and the firmware's set-up recompute it). */
+
+/* The receiver of the ATmega328P holds two received characters in UDR0 (a two-level FIFO)
+ * and a third in its shift register; the next frame while all three wait is lost (DS "Data
+ * OverRun"). simavr's receive FIFO holds the characters that have arrived and not been read,
+ * so a frame that finds this many there is lost, whatever room simavr's 63 bytes still have. */
+#define UB_RX_HOLD 3u
 
 struct uart_bridge {
     struct avr_t *avr;
@@ -42,6 +69,15 @@ struct uart_bridge {
 
     uart_echo_t echo;
     FILE *log;
+
+    /* send_random: frames on the wire at their own rate (uart_bridge_noise_start) */
+    avr_uart_t *usart;       /* simavr's USART0, for the fill of its receive FIFO */
+    bool noise_on;
+    uint64_t noise_frame;    /* cycles per frame */
+    uint64_t noise_left;     /* random frames still to send */
+    uint64_t noise_state;    /* PRNG */
+    avr_cycle_count_t usart_frame_saved;  /* simavr's own frame time, given back at the end */
+    uart_noise_stats_t noise;
 
     bool stdin_on;
     bool stdin_tty;
@@ -156,7 +192,8 @@ static void ub_xoff_notify(struct avr_irq_t *irq, uint32_t value, void *param)
 
 void uart_bridge_pump(uart_bridge_t *ub)
 {
-    while (ub->rx_ready && ub->in_len != 0 && ub->uart_in != NULL) {
+    /* while random frames are on the wire, queued bytes go out between them, in order */
+    while (!ub->noise_on && ub->rx_ready && ub->in_len != 0 && ub->uart_in != NULL) {
         uint8_t c = ub->in[ub->in_head];
         ub->in_head = (ub->in_head + 1) % ub->in_cap;
         ub->in_len--;
@@ -219,6 +256,149 @@ size_t uart_bridge_input_pending(const uart_bridge_t *ub)
     return ub->in_len;
 }
 
+/* ------------------------------------------------------------------ random frames */
+
+/* splitmix64 (Steele, Lea, Flood 2014): any seed, 0 included, gives a full-period stream */
+static uint8_t ub_noise_byte(uart_bridge_t *ub)
+{
+    uint64_t z = (ub->noise_state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return (uint8_t)(z >> 56);
+}
+
+static avr_uart_t *ub_find_usart0(struct avr_t *avr)
+{
+    for (avr_io_t *io = avr->io_port; io != NULL; io = io->next) {
+        if (io->kind != NULL && strcmp(io->kind, "uart") == 0 && ((avr_uart_t *)io)->name == '0') {
+            return (avr_uart_t *)io;
+        }
+    }
+    return NULL;
+}
+
+/* One frame whose stop bit ends now: into the receiver, or lost as on silicon. */
+static void ub_wire_frame(uart_bridge_t *ub, uint8_t c)
+{
+    if ((ub->avr->data[REG_UCSR0B] & BIT_RXEN0) == 0u || ub->usart == NULL) {
+        ub->noise.lost_rx_off++;  /* the receiver is off: nothing samples the line */
+        return;
+    }
+    ub->usart->cycles_per_byte = ub->noise_frame;
+    const uart_fifo_t *q = &ub->usart->input;  /* fifo_declare.h: read and write cursors */
+    uint32_t waiting = ((uint32_t)q->write + uart_fifo_fifo_size - q->read)
+                       & (uart_fifo_fifo_size - 1u);
+    if (waiting > ub->noise.max_waiting) {
+        ub->noise.max_waiting = waiting;
+    }
+    if (waiting >= UB_RX_HOLD) {
+        ub->noise.lost_overrun++;
+        return;
+    }
+    avr_raise_irq(ub->uart_in, c);
+    ub->noise.delivered++;
+}
+
+static avr_cycle_count_t ub_noise_timer(struct avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    uart_bridge_t *ub = param;
+    if (!ub->noise_on) {
+        return 0;
+    }
+    if (ub->in_len != 0) {
+        /* bytes queued before (or typed during) the noise keep their place on the wire */
+        uint8_t c = ub->in[ub->in_head];
+        ub->in_head = (ub->in_head + 1) % ub->in_cap;
+        ub->in_len--;
+        ub->noise.queued++;
+        ub_wire_frame(ub, c);
+    } else {
+        ub_wire_frame(ub, ub_noise_byte(ub));
+        ub->noise.random++;
+        ub->noise_left--;
+    }
+    if (ub->noise_left == 0 && ub->in_len == 0) {
+        ub->noise_on = false;
+        ub->noise.end_cycle = when;
+        if (ub->usart != NULL) {
+            ub->usart->cycles_per_byte = ub->usart_frame_saved;
+        }
+        return 0;
+    }
+    return when + ub->noise_frame;
+}
+
+static void ub_noise_arm(uart_bridge_t *ub)
+{
+    if (ub->noise_on && ub->avr != NULL) {
+        avr_cycle_timer_register(ub->avr, ub->noise_frame, ub_noise_timer, ub);
+    }
+}
+
+int uart_bridge_frame_format(const uart_bridge_t *ub, uart_frame_t *f)
+{
+    if (ub->avr == NULL) {
+        return -1;
+    }
+    const uint8_t *d = ub->avr->data;
+    if ((d[REG_UCSR0B] & BIT_RXEN0) == 0u || (d[REG_UCSR0C] & 0xC0u) != 0u) {
+        return -1;  /* receiver off, or not asynchronous */
+    }
+    static const uint8_t data_bits[8] = { 5, 6, 7, 8, 8, 8, 8, 9 };  /* DS Table UCSZn */
+    unsigned ucsz = ((d[REG_UCSR0C] >> 1) & 3u) | ((d[REG_UCSR0B] & BIT_UCSZ02) ? 4u : 0u);
+    unsigned ubrr = ((unsigned)(d[REG_UBRR0H] & 0x0Fu) << 8) | d[REG_UBRR0L];
+    /* DS "Internal Clock Generation": f_bit = f_osc / (16 (UBRR + 1)), or 8 with U2X0 */
+    f->cycles_per_bit = (ubrr + 1u) * ((d[REG_UCSR0A] & BIT_U2X0) ? 8u : 16u);
+    f->bits = 1u + data_bits[ucsz] + ((d[REG_UCSR0C] & BIT_UPM01) ? 1u : 0u)
+              + ((d[REG_UCSR0C] & BIT_USBS0) ? 2u : 1u);
+    f->baud = (double)ub->avr->frequency / (double)f->cycles_per_bit;
+    f->frame_cycles = (uint64_t)f->cycles_per_bit * f->bits;
+    return 0;
+}
+
+int uart_bridge_noise_start(uart_bridge_t *ub, uint64_t frames, uint32_t seed,
+                            uint64_t frame_cycles)
+{
+    if (ub->avr == NULL || ub->noise_on || frames == 0 || frame_cycles == 0) {
+        return -1;
+    }
+    memset(&ub->noise, 0, sizeof(ub->noise));
+    ub->noise.start_cycle = ub->avr->cycle;
+    ub->noise_on = true;
+    ub->noise_frame = frame_cycles;
+    ub->noise_left = frames;
+    ub->noise_state = seed;
+    ub->usart_frame_saved = ub->usart != NULL ? ub->usart->cycles_per_byte : 0;
+    ub_noise_arm(ub);
+    if (ub->log != NULL) {
+        fprintf(ub->log, "%12.6f * send_random: %llu random bytes, seed %u, one every %llu "
+                "cycles\n",
+                ub_now_s(ub), (unsigned long long)frames, (unsigned)seed,
+                (unsigned long long)frame_cycles);
+    }
+    return 0;
+}
+
+bool uart_bridge_rx_idle(const uart_bridge_t *ub)
+{
+    if (ub->in_len != 0) {
+        return false;
+    }
+    return ub->usart == NULL || ub->usart->input.read == ub->usart->input.write;
+}
+
+bool uart_bridge_noise_active(const uart_bridge_t *ub)
+{
+    return ub->noise_on;
+}
+
+const uart_noise_stats_t *uart_bridge_noise_stats(const uart_bridge_t *ub)
+{
+    return &ub->noise;
+}
+
 /* ------------------------------------------------------------------ lifecycle */
 
 uart_bridge_t *uart_bridge_new(void)
@@ -266,6 +446,8 @@ void uart_bridge_connect(uart_bridge_t *ub, struct avr_t *avr)
                             ub_xon_notify, ub);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
                             ub_xoff_notify, ub);
+    ub->usart = ub_find_usart0(avr);
+    ub_noise_arm(ub);  /* a power cycle does not stop the sender */
     /* a line cut by the power cycle ends there */
     if (ub->partial_len != 0) {
         ub_line_done(ub);
@@ -275,6 +457,7 @@ void uart_bridge_connect(uart_bridge_t *ub, struct avr_t *avr)
 void uart_bridge_mcu_reset(uart_bridge_t *ub)
 {
     ub->rx_ready = false;
+    ub_noise_arm(ub);  /* avr_reset() emptied the cycle-timer pool; the sender goes on */
 }
 
 void uart_bridge_set_echo(uart_bridge_t *ub, uart_echo_t mode)

@@ -7,8 +7,12 @@
  * (\r dropped, split on \n); a line's time is the instant its \n was written. Lines are kept
  * with absolute indices so a scenario can keep a read cursor.
  * Input: bytes are queued and handed to simavr only while its receive FIFO has room (after
- * UART_IRQ_OUT_XON, until UART_IRQ_OUT_XOFF); simavr then delivers them at the wire rate.
+ * UART_IRQ_OUT_XON, until UART_IRQ_OUT_XOFF); simavr then delivers them at its own pace
+ * (uart_bridge.c).
  * Bytes queued while the receiver is off wait (a real PC would lose them).
+ * Random frames (uart_bridge_noise_start): sent back to back at the wire rate, whatever the
+ * firmware does; a frame that finds the receiver's buffer full, or the receiver off, is lost,
+ * as on silicon.
  */
 #ifndef UART_BRIDGE_H
 #define UART_BRIDGE_H
@@ -38,6 +42,26 @@ typedef enum {
 } uart_host_event_t;
 
 typedef struct uart_bridge uart_bridge_t;
+
+/** The frame format USART0 is set to (asynchronous). */
+typedef struct {
+    unsigned cycles_per_bit;
+    unsigned bits;           /**< start + data + parity + stop */
+    double baud;
+    uint64_t frame_cycles;
+} uart_frame_t;
+
+/** What happened to the frames of uart_bridge_noise_start(). */
+typedef struct {
+    uint64_t random;         /**< random frames sent */
+    uint64_t queued;         /**< queued bytes sent between them, in order */
+    uint64_t delivered;      /**< taken by the receiver */
+    uint64_t lost_overrun;   /**< lost: the receiver's buffer was full (data overrun) */
+    uint64_t lost_rx_off;    /**< lost: the receiver was off (RXEN0 = 0, e.g. after a reset) */
+    uint32_t max_waiting;    /**< most characters seen waiting unread when a frame ended */
+    uint64_t start_cycle;
+    uint64_t end_cycle;      /**< the last frame's end */
+} uart_noise_stats_t;
 
 /** @brief New bridge: no echo, no log, receiver not ready. */
 uart_bridge_t *uart_bridge_new(void);
@@ -71,6 +95,29 @@ size_t uart_bridge_drop_input(uart_bridge_t *ub);
 
 /** @brief Hand queued bytes to simavr while it has room. */
 void uart_bridge_pump(uart_bridge_t *ub);
+
+/** @brief The receiver's frame format from USART0's registers. @return -1 if it is off. */
+int uart_bridge_frame_format(const uart_bridge_t *ub, uart_frame_t *f);
+
+/**
+ * @brief Put @p frames random bytes (every value, from a splitmix64 stream seeded with
+ * @p seed) on the wire, one every @p frame_cycles, back to back, from one frame from now.
+ * Queued bytes go out first, between them, in order; the XON pump waits meanwhile. Nothing
+ * waits for the firmware: a frame that finds two characters in UDR0 and one in the shift
+ * register unread is lost (data overrun), one sent while the receiver is off too. Goes on
+ * across MCU resets and power cycles. @return 0, or -1 (no MCU, already running, 0 frames).
+ */
+int uart_bridge_noise_start(uart_bridge_t *ub, uint64_t frames, uint32_t seed,
+                            uint64_t frame_cycles);
+
+/** @brief Nothing queued and nothing waiting unread in simavr's receive FIFO. */
+bool uart_bridge_rx_idle(const uart_bridge_t *ub);
+
+/** @brief Whether frames of uart_bridge_noise_start() are still to come. */
+bool uart_bridge_noise_active(const uart_bridge_t *ub);
+
+/** @brief The counts of the last (or running) uart_bridge_noise_start(). */
+const uart_noise_stats_t *uart_bridge_noise_stats(const uart_bridge_t *ub);
 
 /** @brief Index one past the newest complete line (total lines so far). */
 uint64_t uart_bridge_line_end(const uart_bridge_t *ub);

@@ -583,6 +583,7 @@ static NOINLINE void motioncal_apply(app_t *app)
 
 void app_feed_byte(app_t *app, uint8_t byte)
 {
+    app->rx_ms = (uint8_t)app->last_ms;
     int16_t held;
     const motioncal_event_t ev = motioncal_feed(&app->mc, byte, app->last_ms, &held);
     if (held >= 0) {
@@ -958,6 +959,26 @@ void app_tick(app_t *app, uint32_t now_ms)
     }
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
         line2_P(BAD_PACKET, PSTR("packet cut short: ignored"));
+    }
+    /*
+     * Noise on the line (a cable plugged in, a wrong baud rate, a binary tool) leaves a
+     * partial line behind, and the next command would be glued to it and refused. A line
+     * that holds a byte no keyboard types (line_reader.h) cannot be someone typing, and more
+     * than APP_RX_SILENCE_MS of silence after it means its sender has stopped: it is ended
+     * here as its newline would end it, with the reply it would have got then. A line of
+     * printable characters is never cut, however slowly it is typed. A 117 that MotionCal's
+     * receiver holds back joins the line first (no packet pauses after its first byte); a
+     * packet further on has timed out just above. The silence is measured in 8 bits: a
+     * difference of less than 256 ms is exact, so a shorter silence is never taken for a
+     * longer one; a longer one may read short on a tick, but app_tick() comes by every few
+     * ms and reads it right within 156 ms.
+     */
+    if (app->line.untyped && (uint8_t)((uint8_t)now_ms - a->rx_ms) > APP_RX_SILENCE_MS) {
+        if (app->mc.n == 1u) {
+            app->mc.n = 0u;
+            feed_line(app, 117u);
+        }
+        feed_line(app, '\r');
     }
     /* no record until every fitted sensor has spoken: never a made-up zero field */
     if (a->stream == STREAM_OFF || !a->have_sample || (a->mag_fitted && !a->have_mag)) {

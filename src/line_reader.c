@@ -9,6 +9,7 @@ void line_reader_init(line_reader_t *lr)
     lr->len = 0u;
     lr->too_long = false;
     lr->after_cr = false;
+    lr->untyped = false;
     lr->buf[0] = '\0';
 }
 
@@ -25,7 +26,17 @@ line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
         lr->buf[lr->len] = '\0';
         lr->len = 0u;
         lr->too_long = false;
+        lr->untyped = false;
         return too_long ? LINE_TOO_LONG : LINE_READY;
+    }
+    /* Tabs count as spaces; other control bytes and non-ASCII become '?', so a line holding
+     * them can never match a command (and a NUL can never cut a line short). They also mark
+     * the line as not typed, also past the limit (app_tick() ends such a line on silence). */
+    if (byte == '\t') {
+        byte = ' ';
+    } else if (byte < 0x20u || byte > 0x7Eu) {
+        byte = '?';
+        lr->untyped = true;
     }
     if (lr->too_long) {
         return LINE_NONE;
@@ -35,13 +46,6 @@ line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
         lr->too_long = true;
         lr->len = 0u;
         return LINE_NONE;
-    }
-    /* Tabs count as spaces; other control bytes and non-ASCII become '?', so a line holding
-     * them can never match a command (and a NUL can never cut a line short). */
-    if (byte == '\t') {
-        byte = ' ';
-    } else if (byte < 0x20u || byte > 0x7Eu) {
-        byte = '?';
     }
     lr->buf[len] = (char)byte;
     lr->len = (uint8_t)(len + 1u);

@@ -264,6 +264,41 @@ static void test_app_motioncal_bad_crc_is_refused(void)
     CHECK(strncmp(out, "! unknown-command", 17) == 0);
 }
 
+static void test_app_motioncal_bad_crc_keeps_the_stored_calibration(void)
+{
+    uint8_t pkt[68];
+    static uint8_t before[sizeof eeprom];
+    setup(IMU_MPU9250, true);
+    make_packet(pkt, MC_VALUES);
+    type_bytes(pkt, 68);
+    CHECK(strstr(out, "@cal mag done source=motioncal\r\n") != NULL);
+    memcpy(before, eeprom, sizeof eeprom);
+    clear();
+    type("cal show\n");
+    static char shown[sizeof out];
+    memcpy(shown, out, sizeof shown);
+    CHECK(strstr(shown, "= cal mag offset=12.500,-30.250,8.000 ") != NULL);
+    /* other values, and one bit of the CRC wrong: refused, nothing stored or applied */
+    float other[16];
+    memcpy(other, MC_VALUES, sizeof other);
+    other[6] = -5.0f;
+    other[9] = 52.0f;
+    make_packet(pkt, other);
+    pkt[67] ^= 0x40;
+    clear();
+    type_bytes(pkt, 68);
+    CHECK_STR(out, "! bad-packet bad CRC: ignored\r\n");
+    CHECK(memcmp(before, eeprom, sizeof eeprom) == 0);
+    clear();
+    type("cal show\n");
+    CHECK_STR(out, shown);
+    /* the same packet with its CRC right is taken: the refusal was the CRC's doing */
+    pkt[67] ^= 0x40;
+    clear();
+    type_bytes(pkt, 68);
+    CHECK(strstr(out, "Cal1:0,0,0,0,0,0,-5.0000,-30.2500,8.0000,52.0000\r\n") != NULL);
+}
+
 static void test_app_cal_mag_set_by_hand(void)
 {
     setup(IMU_MPU9250, true);
@@ -337,6 +372,107 @@ static void test_app_line_too_long_is_discarded_whole(void)
     line[64] = '\0';
     type(line);
     CHECK_STR(out, "= rate 20\r\n");
+}
+
+/* Bytes that arrive at @p t_ms (the app takes a byte's time from its last tick). */
+static void type_at(uint32_t t_ms, const char *s)
+{
+    app_tick(&app, t_ms);
+    type(s);
+}
+
+/* Ticks every ms from @p from_ms to @p to_ms, as the firmware's loop gives them. */
+static void tick_through(uint32_t from_ms, uint32_t to_ms)
+{
+    for (uint32_t t = from_ms; t <= to_ms; t++) {
+        app_tick(&app, t);
+    }
+}
+
+static void test_app_noise_then_silence_ends_the_line(void)
+{
+    setup(IMU_MPU9250, true);
+    type_at(1000u, "stream off\n");
+    clear();
+    /* a partial line with a control byte in it (a typed line never has one) */
+    type_at(2000u, "x\x01 inf");
+    tick_through(2001u, 2100u);
+    CHECK_STR(out, "");                  /* 100 ms is not yet more than the silence */
+    app_tick(&app, 2101u);
+    CHECK(strncmp(out, "! unknown-command", 17) == 0);
+    clear();
+    tick_through(2102u, 2500u);
+    CHECK_STR(out, "");                  /* once */
+    type_at(2600u, "info\n");
+    CHECK(strncmp(out, "= info ", 7) == 0 && strstr(out, " stream=off ") != NULL);
+    /* the same line ended by its own newline before the silence gets the same reply, once */
+    clear();
+    type_at(3000u, "x\x01 inf");
+    type_at(3050u, "\n");
+    CHECK(strncmp(out, "! unknown-command", 17) == 0);
+    clear();
+    tick_through(3051u, 3400u);
+    CHECK_STR(out, "");
+    /* an over-long line with a byte above 0x7E, in the discarding state when it stops */
+    char noise[100];
+    memset(noise, 'a', sizeof noise - 1u);
+    noise[sizeof noise - 1u] = '\0';
+    noise[70] = (char)0xC3;
+    type_at(4000u, noise);
+    tick_through(4001u, 4101u);
+    CHECK_STR(out, "! line-too-long max 63 characters: ignored\r\n");
+    clear();
+    type_at(4300u, "info\n");
+    CHECK(strncmp(out, "= info ", 7) == 0);
+    /* a 117 held back by MotionCal's receiver at the end of the noise belongs to it */
+    clear();
+    type_at(5000u, "\x02zz\x75");
+    tick_through(5001u, 5101u);
+    CHECK(strncmp(out, "! unknown-command", 17) == 0);
+    clear();
+    type_at(5300u, "info\n");
+    CHECK(strncmp(out, "= info ", 7) == 0);
+}
+
+static void test_app_slow_typing_is_never_cut(void)
+{
+    setup(IMU_MPU9250, true);
+    type_at(1000u, "stream off\n");
+    clear();
+    /* one key every 300 ms, tab and all, with the loop ticking in between */
+    const char *keys = "rate\t20\r";
+    uint32_t t = 2000u;
+    for (const char *k = keys; *k != '\0'; k++) {
+        char one[2] = { *k, '\0' };
+        type_at(t, one);
+        tick_through(t + 1u, t + 299u);
+        t += 300u;
+    }
+    CHECK_STR(out, "= rate 20\r\n");
+    /* an over-long printable line typed slowly is still one line: one error at its end, and
+     * nothing of its tail runs as a command */
+    clear();
+    char line[90];
+    memset(line, 'a', 70);
+    memcpy(&line[70], " rate 30\n", 10);
+    for (const char *k = line; *k != '\0'; k++) {
+        char one[2] = { *k, '\0' };
+        type_at(t, one);
+        tick_through(t + 1u, t + 199u);
+        t += 200u;
+    }
+    CHECK_STR(out, "! line-too-long max 63 characters: ignored\r\n");
+    clear();
+    type_at(t, "info\n");
+    CHECK(strstr(out, " rate=20") != NULL);
+    /* a 'u' (MotionCal's first signature byte) typed and left: still typing, kept */
+    clear();
+    type_at(t + 1000u, "inf");
+    type_at(t + 1300u, "u");
+    tick_through(t + 1301u, t + 1700u);
+    CHECK_STR(out, "");
+    type_at(t + 1800u, "\n");
+    CHECK(strncmp(out, "! unknown-command", 17) == 0);
 }
 
 static void test_app_no_imu_refuses_streams_but_answers(void)
@@ -549,9 +685,12 @@ int main(void)
     RUN(test_app_cal_show_and_clear);
     RUN(test_app_motioncal_packet_is_stored_and_echoed);
     RUN(test_app_motioncal_bad_crc_is_refused);
+    RUN(test_app_motioncal_bad_crc_keeps_the_stored_calibration);
     RUN(test_app_cal_mag_set_by_hand);
     RUN(test_app_cal_commands_check_the_board);
     RUN(test_app_line_too_long_is_discarded_whole);
+    RUN(test_app_noise_then_silence_ends_the_line);
+    RUN(test_app_slow_typing_is_never_cut);
     RUN(test_app_no_imu_refuses_streams_but_answers);
     RUN(test_app_streams_at_the_set_rate);
     RUN(test_app_raw_and_motioncal_records);
