@@ -54,6 +54,7 @@ typedef struct {
     uint32_t next_record_ms;
     bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     uint32_t last_ms;          /**< time of the last sample */
+    uint8_t rx_ms;             /**< low 8 bits of last_ms when the last byte came in */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
@@ -124,6 +125,10 @@ void app_report_boot(const app_t *app, const char *reset_P);
  * calibration in force; whether there is a magnetometer is taken from the driver again.
  */
 void app_sensors_restarted(app_t *app);
+
+/** A line holding a byte no keyboard types, followed by this much silence, is ended by
+ *  app_tick() as its newline would end it (app.c, app_tick). */
+#define APP_RX_SILENCE_MS 100u
 
 /** @brief Feed one received byte (commands run when their line ends). */
 void app_feed_byte(app_t *app, uint8_t byte);
