@@ -343,7 +343,15 @@ static NOINLINE void serve_sensor(void)
     reader_step(r, timebase_ms());
 }
 
+/* One line of text in flash (the boot messages, the overrun error). */
+static NOINLINE void say_P(const char *s)
+{
+    term_puts_P(s);
+    term_eol();
+}
+
 /* Everything but the display: the sensor, serial input, the window's work, the records. */
+#define UART_LOST_MARK 0x15u   /* NAK */
 static NOINLINE void service(void)
 {
     serve_sensor();
@@ -351,6 +359,13 @@ static NOINLINE void service(void)
     int16_t c;
     while ((c = uart_getc()) >= 0) {
         app_feed_byte(&app, (uint8_t)c);
+    }
+    if (uart_rx_overflow_take()) {
+        /* bytes were lost where the ring's bytes end: said at once, and a control byte in
+         * their place, so that the line they belonged to is refused (it can never match a
+         * command, and is ended after a silence) and a MotionCal packet fails its CRC */
+        say_P(PSTR("! overrun input lost while busy: send it again"));
+        app_feed_byte(&app, UART_LOST_MARK);
     }
     app_tick(&app, timebase_ms());
 }
@@ -404,13 +419,6 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
  * stack for good (its frame was 159 bytes with everything folded in), while these frames are
  * gone once they return. */
 #define NOINLINE __attribute__((noinline))
-
-/* One line of the boot messages (set-up only). */
-static NOINLINE void say_P(const char *s)
-{
-    term_puts_P(s);
-    term_eol();
-}
 
 static NOINLINE void setup(void)
 {

@@ -8,7 +8,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#define UART_RX_SIZE 64u   /**< power of two */
+/** Power of two. 128: a MotionCal packet (68 bytes, 5.9 ms on the wire) and more fit while the
+ *  loop is busy elsewhere (a correction and a record take up to about 8 ms: 92 bytes). */
+#define UART_RX_SIZE 128u
 #define UART_TX_SIZE 64u   /**< power of two */
 
 void uart_init(void);

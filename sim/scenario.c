@@ -784,8 +784,9 @@ static int parse_step(scenario_t *s, step_t *st, const char *text, int line, cha
         }
         return 0;
     }
-    if (strcmp(kw, "sendraw") == 0) {
+    if (strcmp(kw, "sendraw") == 0 || strcmp(kw, "sendraw_wire") == 0) {
         st->kind = STEP_SENDRAW;
+        st->on = kw[7] != '\0';   /* _wire: at the wire rate, back to back */
         return parse_sendraw(st, &c, line, err, el);
     }
     if (strcmp(kw, "send_random") == 0) {

@@ -802,6 +802,38 @@ static int exec_send(exec_t *x, const step_t *st)
     uart_bridge_t *ub = x->b->uart;
     x->cursor = uart_bridge_line_end(ub);
     if (st->kind == STEP_SENDRAW) {
+        if (st->on) {
+            /* sendraw_wire: the bytes go back to back at the receiver's own rate, as a PC
+             * sends a block (send_random's path with no random bytes: queued after it has
+             * started, so none goes at simavr's own pace), once earlier input is taken */
+            int rc = EXEC_OK;
+            const uint64_t t0 = board_now_ns(x->b);
+            while (rc == EXEC_OK && !uart_bridge_rx_idle(ub) &&
+                   board_now_ns(x->b) - t0 < 2000000000u) {
+                rc = exec_run(x, board_now_ns(x->b) + 1000000u, NULL, NULL);
+            }
+            uart_frame_t f;
+            if (rc != EXEC_OK) {
+                return rc;
+            }
+            if (!uart_bridge_rx_idle(ub) || uart_bridge_frame_format(ub, &f) != 0 ||
+                uart_bridge_noise_start(ub, 0, 0, f.frame_cycles) != 0) {
+                return exec_fail(x, "sendraw_wire: the receiver is off or busy");
+            }
+            uart_bridge_send(ub, st->bytes, st->nbytes);
+            while (rc == EXEC_OK && uart_bridge_noise_active(ub)) {
+                rc = exec_run(x, board_now_ns(x->b) + 100000u, NULL, NULL);
+            }
+            const uart_noise_stats_t *n = uart_bridge_noise_stats(ub);
+            if (rc == EXEC_OK) {
+                board_note(x->b, "sendraw_wire: %llu of %llu bytes lost (%llu overrun, %llu "
+                         "receiver off)",
+                         (unsigned long long)(n->lost_overrun + n->lost_rx_off),
+                         (unsigned long long)n->queued, (unsigned long long)n->lost_overrun,
+                         (unsigned long long)n->lost_rx_off);
+            }
+            return rc;
+        }
         uart_bridge_send(ub, st->bytes, st->nbytes);
     } else {
         size_t n = strlen(st->text);

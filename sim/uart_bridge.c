@@ -361,7 +361,9 @@ int uart_bridge_frame_format(const uart_bridge_t *ub, uart_frame_t *f)
 int uart_bridge_noise_start(uart_bridge_t *ub, uint64_t frames, uint32_t seed,
                             uint64_t frame_cycles)
 {
-    if (ub->avr == NULL || ub->noise_on || frames == 0 || frame_cycles == 0) {
+    /* frames = 0: only the bytes queued (before, or until the first frame's time), at the
+     * wire rate */
+    if (ub->avr == NULL || ub->noise_on || frame_cycles == 0) {
         return -1;
     }
     memset(&ub->noise, 0, sizeof(ub->noise));
