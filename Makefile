@@ -43,7 +43,7 @@ AVR_OBJ     := $(patsubst %.c,$(AVR_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
 ELF         := $(AVR_DIR)/marg.elf
 HEX         := $(AVR_DIR)/marg.hex
 
-.PHONY: all firmware flash sim test bench fuzz host sim-build deps-build deps-sim deps-fuzz clean size
+.PHONY: all firmware flash sim test bench fuzz host sim-build hang-build deps-build deps-sim deps-fuzz clean size
 
 all: firmware
 
@@ -59,6 +59,23 @@ $(ELF): $(AVR_OBJ)
 
 $(HEX): $(ELF)
 	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
+
+# A test build with a deliberate hang (test/scripts/test_sim_wdt.sh): the same sources with
+# MARG_TEST_HANG, whose extra command `hang` (`hang cli`: with interrupts off) never returns, so
+# that the watchdog must reset the chip. The normal image does not contain it.
+HANG_DIR    := $(BUILD)/avr-hang
+HANG_ELF    := $(HANG_DIR)/marg.elf
+HANG_OBJ    := $(patsubst %.c,$(HANG_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
+
+$(HANG_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
+	@mkdir -p $(dir $@)
+	$(AVR_CC) $(AVR_CFLAGS) -DMARG_TEST_HANG -c $< -o $@
+
+$(HANG_ELF): $(HANG_OBJ)
+	$(AVR_CC) $(AVR_LDFLAGS) $^ -o $@ -lm
+
+hang-build: deps-build
+	@$(MAKE) --no-print-directory $(HANG_ELF)
 
 size: $(ELF)
 	@tools/size_check.sh $(ELF) $(FLASH_MAX) $(SRAM_MAX)
@@ -138,7 +155,7 @@ deps-fuzz:
 
 test: deps-sim deps-fuzz
 	@$(MAKE) --no-print-directory firmware host sim-build $(HOST_DIR)/marg-magfit \
-	    $(HOST_DIR)/marg-replay $(FUZZ_BIN)
+	    $(HOST_DIR)/marg-replay $(FUZZ_BIN) $(HANG_ELF)
 	@tools/run_tests.sh $(HOST_DIR) $(SIM_BIN) $(ELF)
 
 # ---------------------------------------------------------------- fuzzing

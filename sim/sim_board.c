@@ -227,15 +227,21 @@ static struct {
 } g_sp_trace = { 0xFFFFu, 0u, 0u, { 0 } };
 
 /* A frame set-up writes SPH, then SPL (`out`, two instructions): SP is not a real value in
- * between. (Push and pop change both bytes inside one instruction, which the cycle timer
- * never splits.) */
+ * between. Push, pop, call and return write SPL, then SPH, inside one instruction (one value
+ * of avr->cycle), which the cycle timer never splits: SP is whole after them. */
 static bool g_sp_half;
+static uint64_t g_spl_cycle = UINT64_MAX;
 
 static void sp_write_cb(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
 {
     (void)param;
     avr->data[addr] = v;
-    g_sp_half = (addr == 0x5Eu);
+    if (addr == 0x5Du) {
+        g_spl_cycle = avr->cycle;
+        g_sp_half = false;
+    } else {
+        g_sp_half = (avr->cycle != g_spl_cycle);
+    }
 }
 
 static void sp_trace_check(struct avr_t *avr)

@@ -466,6 +466,24 @@ NOINLINE void app_run_line(app_t *app, char *line)
         bad_argument(PSTR("too many words"));
         return;
     }
+#ifdef MARG_TEST_HANG
+    /* Test build only (build/avr-hang, test/scripts/test_sim_wdt.sh): "hang" stops the program
+     * in an endless loop with interrupts on (the timer, UART and TWI interrupts go on, none
+     * feeds the watchdog), "hang cli" with them off; either way the watchdog must reset the
+     * chip and the next @boot say reset=wdt. Not in the normal image. The line below is sent
+     * by the UART's interrupt while the loop spins: with interrupts off only its first byte. */
+    if (cmd_word_index(PSTR("hang\0"), argv[0]) == 0u) {
+        line_P(PSTR("# hang"));
+        if (argc == 2u && cmd_word_index(PSTR("cli\0"), argv[1]) == 0u) {
+#if defined(__AVR__)
+            __asm__ __volatile__("cli" ::: "memory");
+#endif
+        }
+        for (;;) {
+            __asm__ __volatile__("" ::: "memory");
+        }
+    }
+#endif
     const uint8_t cmd = cmd_word_index(COMMANDS, argv[0]);
     if (cmd >= COMMAND_COUNT) {
         line_P(PSTR("! unknown-command type 'help' for the list"));
