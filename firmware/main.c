@@ -526,6 +526,16 @@ static void idle(void)
     sei();
 }
 
+/* A display that stopped answering, or none at boot: set it up when it answers, and draw the
+ * present screen again. Out of line: loop_once()'s frame lies under every page and sample. */
+static NOINLINE void probe_display(screen_t *sc)
+{
+    if (!fault_on(&app.fault, FAULT_I2C) && display_probe(&display)) {
+        fault_end(&app.fault, FAULT_OLED, FAULT_NO_ANSWER);
+        sc->shown = 0xFFFFu;
+    }
+}
+
 static NOINLINE void loop_once(void)
 {
     {
@@ -541,15 +551,9 @@ static NOINLINE void loop_once(void)
         const uint16_t state = !calp_is_running(cp) ? 0u :
             (uint16_t)(cp->sensor | ((uint16_t)cp->progress << 4) | 0x100u);
         const uint16_t now = (uint16_t)timebase_ms();
-        if (!display.present && (int16_t)(uint16_t)(now - sc->probe_ms) >= 0 &&
-            !fault_on(&app.fault, FAULT_I2C)) {
-            /* a display that stopped answering, or none at boot: set it up when it answers,
-             * and draw the present screen again */
+        if (!display.present && (int16_t)(uint16_t)(now - sc->probe_ms) >= 0) {
             sc->probe_ms = (uint16_t)(now + BOARD_OLED_PROBE_MS);
-            if (display_probe(&display)) {
-                fault_end(&app.fault, FAULT_OLED, FAULT_NO_ANSWER);
-                sc->shown = 0xFFFFu;
-            }
+            probe_display(sc);
         }
         const bool due = (int16_t)(uint16_t)(now - sc->frame_ms) >= 0;
         if (state != 0u) {

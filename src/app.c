@@ -1020,7 +1020,7 @@ static NOINLINE void judge(app_t *app, fault_dev_t dev, fault_reason_t why, bool
  * steady accelerometer and gyro are the IMU's fault while the field keeps changing, and a
  * steady field is the magnetometer's while the accelerometer and gyro keep changing.
  */
-static void data_checks(app_t *app, uint32_t now)
+static NOINLINE void data_checks(app_t *app, uint32_t now)
 {
     const uint32_t imu_quiet = now - app->imu_changed_ms;
     const uint32_t mag_quiet = now - app->mag_changed_ms;
