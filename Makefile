@@ -73,7 +73,7 @@ HOST_CFLAGS := $(WARN) -g -O1 -Iinclude -Itest -Itest/fakes -Isim -DFW_VERSION=\
 HOST_LDLIBS := -fsanitize=address,undefined -lm
 HOST_CORE   := $(patsubst %.c,$(HOST_DIR)/%.o,$(CORE_SRC))
 HOST_FAKES  := $(patsubst %.c,$(HOST_DIR)/%.o,$(FAKE_SRC))
-HOST_TESTS  := $(patsubst test/%.c,$(HOST_DIR)/%,$(TEST_SRC))
+HOST_TESTS  := $(filter-out $(HOST_DIR)/test_sim_hub,$(patsubst test/%.c,$(HOST_DIR)/%,$(TEST_SRC)))
 
 $(HOST_DIR)/%.o: %.c $(wildcard include/*.h src/*.h test/*.h test/fakes/*.h)
 	@mkdir -p $(dir $@)
@@ -90,6 +90,31 @@ $(HOST_DIR)/test_sim_model: $(HOST_DIR)/test/test_sim_model.o $(HOST_DIR)/test/u
 $(HOST_DIR)/sim/mpu9250_model.o: sim/mpu9250_model.c sim/mpu9250_model.h
 	@mkdir -p $(dir $@)
 	$(HOST_CC) $(HOST_CFLAGS) -Isim -c $< -o $@
+
+# the fault schedules' draw and judgement (no simavr either)
+$(HOST_DIR)/test_fault_sched: $(HOST_DIR)/test/test_fault_sched.o $(HOST_DIR)/test/unit.o \
+                              $(HOST_DIR)/sim/fault_sched.o
+	$(HOST_CC) $^ -o $@ $(HOST_LDLIBS)
+
+$(HOST_DIR)/sim/fault_sched.o: sim/fault_sched.c sim/fault_sched.h
+	@mkdir -p $(dir $@)
+	$(HOST_CC) $(HOST_CFLAGS) -Isim -c $< -o $@
+
+# the bus hub's faults with the device model on a bare simavr core (no firmware): built with
+# the simulator (it needs libsimavr), run by make test like the other host tests
+SIMHUB_DIR    := $(HOST_DIR)/simhub
+SIMHUB_CFLAGS  = $(SIM_CFLAGS) -Itest -fsanitize=address,undefined -fno-sanitize-recover=all \
+                 -fno-omit-frame-pointer
+SIMHUB_TEST   := $(HOST_DIR)/test_sim_hub
+
+$(SIMHUB_DIR)/%.o: %.c $(wildcard sim/*.h test/*.h)
+	@mkdir -p $(dir $@)
+	$(SIM_CC) $(SIMHUB_CFLAGS) -c $< -o $@
+
+$(SIMHUB_TEST): $(SIMHUB_DIR)/test/test_sim_hub.o $(SIMHUB_DIR)/test/unit.o \
+                $(SIMHUB_DIR)/sim/bus_hub.o $(SIMHUB_DIR)/sim/mpu9250_part.o \
+                $(SIMHUB_DIR)/sim/mpu9250_model.o
+	$(SIM_CC) $^ -o $@ -fsanitize=address,undefined -lsimavr -lm -lpthread
 
 # ---- marg-magfit: host command line of the magnetometer ellipsoid fit (src/mag_fit.c on CSV files)
 $(HOST_DIR)/marg-magfit: $(HOST_DIR)/tools/marg_magfit.o $(HOST_DIR)/src/mag_fit.o $(HOST_DIR)/src/fvm.o
@@ -119,7 +144,7 @@ $(SIM_DIR)/%.o: %.c $(wildcard sim/*.h)
 $(SIM_BIN): $(SIM_OBJ)
 	$(SIM_CC) $^ -o $@ $(SIM_LDLIBS)
 
-sim-build: $(SIM_BIN)
+sim-build: $(SIM_BIN) $(SIMHUB_TEST)
 
 SCENARIO ?= sim/scenarios/default.scn
 sim: deps-sim

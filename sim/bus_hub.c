@@ -66,7 +66,7 @@ struct bus_hub {
     bool drop_transfer;      /* an absent address or injected NACK of the address byte */
     bool sla_w_pending;      /* the next status follows an SLA+W (fix 2) */
     bool arb_lost_pending;   /* the next status is an arbitration loss (SDA held) */
-    uint32_t xfer_bytes;     /* data bytes written since the last START */
+    uint32_t xfer_bytes;     /* data bytes (written or read) since the last START */
     bool ssd_guard;
 
     /* faults */
@@ -77,6 +77,18 @@ struct bus_hub {
     uint64_t hold_until_ns;
     int hold_clocks_left;    /* 0: stuck kind */
     bool scl_low;
+    uint64_t released_ns;    /* the last SDA release, UINT64_MAX = never */
+    bool released_by_clocks;
+    bool storm_on;
+    uint8_t storm_addr7;
+    uint64_t storm_until_ns;
+    double storm_p;
+    uint32_t storm_bytes;    /* this storm's */
+    uint32_t storm_nacks;
+    uint8_t glitch_addr7;
+    uint32_t glitch_k;       /* 0 = not armed */
+    int glitch_hold;         /* 0: the slave lets go; k > 0 / -1: and holds SDA (clocks) */
+    uint64_t glitch_fired_ns;
 
     /* the PINC read handler of the ioport module, wrapped */
     avr_io_read_t pinc_read_orig;
@@ -157,18 +169,74 @@ static void hub_deselect_all(bus_hub_t *h)
     h->reply_read = false;
 }
 
+/* An address byte or a written byte to @p addr7: NACKed by `nack <addr> <n>` or a storm? */
 static bool hub_count_nack(bus_hub_t *h, uint8_t addr7)
 {
-    if (h->nack_countdown == 0 || addr7 != h->nack_addr7) {
-        return false;
+    bool nack = false;
+    if (h->nack_countdown != 0 && addr7 == h->nack_addr7) {
+        h->nack_countdown--;
+        if (h->nack_countdown == 0) {
+            h->stats.injected_nacks++;
+            hub_trace(h, "i2c: injected NACK to 0x%02x", addr7);
+            nack = true;
+        }
     }
-    h->nack_countdown--;
-    if (h->nack_countdown == 0) {
-        h->stats.injected_nacks++;
-        hub_trace(h, "i2c: injected NACK to 0x%02x", addr7);
-        return true;
+    if (h->storm_on && addr7 == h->storm_addr7 && hub_now_ns(h) < h->storm_until_ns) {
+        h->storm_bytes++;
+        h->stats.storm_bytes++;
+        /* 24 bits of the draw against p: p = 1 NACKs every byte */
+        if ((double)(hub_rand(h) >> 8) < h->storm_p * 16777216.0) {
+            h->storm_nacks++;
+            h->stats.storm_nacks++;
+            h->stats.injected_nacks++;
+            nack = true;
+        }
     }
-    return false;
+    return nack;
+}
+
+static void hub_storm_end(bus_hub_t *h)
+{
+    if (h->storm_on) {
+        h->storm_on = false;
+        hub_trace(h, "i2c: NACK storm at 0x%02x over: %u of %u bytes NACKed", h->storm_addr7,
+                  (unsigned)h->storm_nacks, (unsigned)h->storm_bytes);
+    }
+}
+
+static void hub_master_msg_held(bus_hub_t *h, uint8_t msg, uint8_t addr8, uint8_t data);
+
+/* The byte that has just come (the xfer_bytes-th of the transfer): the glitch's? */
+static bool hub_glitch_due(const bus_hub_t *h)
+{
+    return h->glitch_k != 0 && !h->drop_transfer && (h->cur_addr8 >> 1) == h->glitch_addr7
+           && h->xfer_bytes == h->glitch_k;
+}
+
+/* The slave loses the transfer at this byte, as if a glitch on SCL or SDA had been a STOP: it
+ * hears nothing more of it (a written byte gets no ACK, a read byte and the rest of the burst
+ * read as the pull-ups' ones); with a hold, it also stops mid-byte with SDA low. */
+static void hub_glitch_fire(bus_hub_t *h, uint8_t msg, uint8_t addr8, uint8_t data)
+{
+    const uint32_t k = h->glitch_k;
+    h->glitch_k = 0;
+    h->glitch_fired_ns = hub_now_ns(h);
+    h->stats.glitches++;
+    hub_deselect_all(h);
+    h->drop_transfer = true;
+    const char *dir = (msg & TWI_COND_READ) ? "read" : "written";
+    if (h->glitch_hold != 0) {
+        hub_trace(h, "i2c: glitch at byte %u %s at 0x%02x: the slave holds SDA", (unsigned)k,
+                  dir, h->glitch_addr7);
+        (void)bus_hub_sda_hold(h, BUS_HUB_GLITCH_HOLD_NS, h->glitch_hold);
+        hub_master_msg_held(h, msg, addr8, data);
+        return;
+    }
+    hub_trace(h, "i2c: glitch at byte %u %s at 0x%02x: the slave lets go", (unsigned)k, dir,
+              h->glitch_addr7);
+    if (msg & TWI_COND_READ) {
+        hub_to_master(h, TWI_COND_READ, 0xFFu);
+    }
 }
 
 /* A master message while SDA is held low: nobody hears it; the master's own bits decide. */
@@ -246,6 +314,10 @@ static void hub_master_notify(struct avr_irq_t *irq, uint32_t value, void *param
         h->stats.bytes_written++;
         uint8_t addr7 = (uint8_t)(h->cur_addr8 >> 1);
         bool first = h->xfer_bytes++ == 0;
+        if (hub_glitch_due(h)) {
+            hub_glitch_fire(h, msg, addr8, data);
+            return;
+        }
         if (h->drop_transfer || hub_count_nack(h, addr7)) {
             return;  /* unheard: NACK */
         }
@@ -260,6 +332,11 @@ static void hub_master_notify(struct avr_irq_t *irq, uint32_t value, void *param
     }
     if (msg & TWI_COND_READ) {
         h->stats.bytes_read++;
+        h->xfer_bytes++;
+        if (hub_glitch_due(h)) {
+            hub_glitch_fire(h, msg, addr8, data);
+            return;
+        }
         if (h->drop_transfer) {
             hub_to_master(h, TWI_COND_READ, 0xFFu);  /* released bus reads ones */
             return;
@@ -350,13 +427,15 @@ static void hub_twcr_write(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, voi
 
 /* ------------------------------------------------------------------ SDA / SCL as pins */
 
-static void hub_sda_release(bus_hub_t *h, const char *why)
+static void hub_sda_release(bus_hub_t *h, const char *why, bool by_clocks)
 {
     if (!h->sda_held) {
         return;
     }
     h->sda_held = false;
     h->hold_clocks_left = 0;
+    h->released_ns = hub_now_ns(h);
+    h->released_by_clocks = by_clocks;
     if (h->sda_pin != NULL) {
         avr_raise_irq(h->sda_pin, 1);
     }
@@ -373,7 +452,7 @@ static void hub_scl_update(bus_hub_t *h)
         if (h->sda_held && h->hold_clocks_left > 0) {
             h->hold_clocks_left--;
             if (h->hold_clocks_left == 0) {
-                hub_sda_release(h, "clocked out by SCL");
+                hub_sda_release(h, "clocked out by SCL", true);
             }
         }
     }
@@ -417,6 +496,8 @@ bus_hub_t *bus_hub_new(uint32_t seed)
         return NULL;
     }
     h->rng = seed != 0 ? seed : 0x9E3779B9u;
+    h->released_ns = UINT64_MAX;
+    h->glitch_fired_ns = UINT64_MAX;
     return h;
 }
 
@@ -521,15 +602,33 @@ void bus_hub_power_cycle(bus_hub_t *h)
     if (h->sda_held) {
         h->sda_held = false;
         h->hold_clocks_left = 0;
+        h->released_ns = hub_now_ns(h);
+        h->released_by_clocks = false;
         hub_trace(h, "i2c: SDA released (power cycle)");
     }
 }
 
 void bus_hub_set_port_absent(bus_hub_t *h, int port, bool absent)
 {
-    if (port >= 0 && port < h->nports) {
-        h->ports[port].absent = absent;
+    if (port < 0 || port >= h->nports) {
+        return;
     }
+    hub_port_t *p = &h->ports[port];
+    const bool back = p->absent && !absent;
+    p->absent = absent;
+    if (back && p->irq != NULL) {
+        /* a STOP to this device alone; its replies (none expected) are dropped */
+        h->dispatching = true;
+        avr_raise_irq(p->irq + 0, avr_twi_irq_msg(TWI_COND_STOP, h->cur_addr8, 1));
+        h->dispatching = false;
+        h->reply_ack = false;
+        h->reply_read = false;
+    }
+}
+
+bool bus_hub_port_is_absent(const bus_hub_t *h, int port)
+{
+    return port >= 0 && port < h->nports && h->ports[port].absent;
 }
 
 void bus_hub_set_addr_absent(bus_hub_t *h, uint8_t addr7, bool absent)
@@ -541,6 +640,43 @@ void bus_hub_nack_nth(bus_hub_t *h, uint8_t addr7, uint32_t n)
 {
     h->nack_addr7 = addr7 & 0x7Fu;
     h->nack_countdown = n;
+}
+
+void bus_hub_nack_storm(bus_hub_t *h, uint8_t addr7, uint64_t dur_ns, double p)
+{
+    hub_storm_end(h);
+    if (dur_ns == 0) {
+        return;
+    }
+    h->storm_on = true;
+    h->storm_addr7 = addr7 & 0x7Fu;
+    h->storm_until_ns = hub_now_ns(h) + dur_ns;
+    h->storm_p = p;
+    h->storm_bytes = 0;
+    h->storm_nacks = 0;
+    hub_trace(h, "i2c: NACK storm at 0x%02x for %.3f s, p=%.3f", h->storm_addr7,
+              (double)dur_ns / 1e9, p);
+}
+
+void bus_hub_glitch(bus_hub_t *h, uint8_t addr7, uint32_t k, int hold_clocks)
+{
+    h->glitch_addr7 = addr7 & 0x7Fu;
+    h->glitch_k = k;
+    h->glitch_hold = hold_clocks;
+    h->glitch_fired_ns = UINT64_MAX;
+}
+
+uint64_t bus_hub_glitch_fired_ns(const bus_hub_t *h)
+{
+    return h->glitch_fired_ns;
+}
+
+uint64_t bus_hub_sda_released_ns(const bus_hub_t *h, bool *by_clocks)
+{
+    if (by_clocks != NULL) {
+        *by_clocks = h->released_by_clocks;
+    }
+    return h->released_ns;
 }
 
 int bus_hub_sda_hold(bus_hub_t *h, uint64_t dur_ns, int clocks)
@@ -575,14 +711,22 @@ bool bus_hub_sda_is_held(const bus_hub_t *h)
 
 void bus_hub_poll(bus_hub_t *h)
 {
-    if (h->sda_held && hub_now_ns(h) >= h->hold_until_ns) {
-        hub_sda_release(h, "time out");
+    const uint64_t now = hub_now_ns(h);
+    if (h->sda_held && now >= h->hold_until_ns) {
+        hub_sda_release(h, "time out", false);
+    }
+    if (h->storm_on && now >= h->storm_until_ns) {
+        hub_storm_end(h);
     }
 }
 
 uint64_t bus_hub_next_event_ns(const bus_hub_t *h)
 {
-    return h->sda_held ? h->hold_until_ns : UINT64_MAX;
+    uint64_t t = h->sda_held ? h->hold_until_ns : UINT64_MAX;
+    if (h->storm_on && h->storm_until_ns < t) {
+        t = h->storm_until_ns;
+    }
+    return t;
 }
 
 const bus_hub_stats_t *bus_hub_stats(const bus_hub_t *h)

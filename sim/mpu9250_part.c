@@ -128,6 +128,13 @@ static void part_twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
     part_reschedule(p);
 }
 
+void mpu9250_part_sync(mpu9250_part_t *p)
+{
+    p->selected = false;
+    part_update_pin(p);
+    part_reschedule(p);
+}
+
 void mpu9250_part_init(struct avr_t *avr, mpu9250_part_t *p, mpu_model_t *model)
 {
     memset(p, 0, sizeof *p);

@@ -31,6 +31,13 @@ void mpu9250_part_init(struct avr_t *avr, mpu9250_part_t *p, mpu_model_t *model)
 void mpu9250_part_attach(mpu9250_part_t *p, avr_irq_t *bus_out, avr_irq_t *bus_in,
                          bool int_wired);
 
+/**
+ * @brief After the model was reset from outside (mpu_model_power_on: the chip unplugged or
+ * plugged back in): forget the transfer it was in, drive INT to its new level, re-arm the
+ * sample clock.
+ */
+void mpu9250_part_sync(mpu9250_part_t *p);
+
 /** @brief Simulated time of the avr in ns (cycle * 1e9 / frequency). */
 uint64_t mpu9250_part_time_ns(const struct avr_t *avr);
 

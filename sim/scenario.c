@@ -7,6 +7,8 @@
  */
 #include "scenario_steps.h"
 
+#include "fault_sched.h"
+
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
@@ -270,6 +272,50 @@ static int parse_fault(step_t *st, cursor_t *c, int line, char *err, size_t el)
             return -1;
         }
         st->fault = FAULT_NACK;
+        return 0;
+    }
+    if (strcmp(a, "nack_storm") == 0) {
+        static const char usage[] = "fault nack_storm <addr> <seconds> [p=<probability>]";
+        st->v[0] = 1.0;
+        if (!word(c, b, sizeof(b)) || !parse_addr(b, &st->addr) || !num_word(c, &st->secs)
+            || st->secs < 0.0) {
+            set_err(err, el, line, "%s", usage);
+            return -1;
+        }
+        if (word(c, b, sizeof(b)) && (strncmp(b, "p=", 2) != 0 || !to_double(b + 2, &st->v[0])
+                                      || st->v[0] <= 0.0 || st->v[0] > 1.0 || !no_more(c))) {
+            set_err(err, el, line, "%s (0 < p <= 1)", usage);
+            return -1;
+        }
+        st->fault = FAULT_NACK_STORM;
+        return 0;
+    }
+    if (strcmp(a, "glitch") == 0) {
+        static const char usage[] = "fault glitch <addr> <k> [sda_low=<clocks|random>] "
+                                    "(k >= 1; 0 disarms)";
+        if (!word(c, b, sizeof(b)) || !parse_addr(b, &st->addr) || !word(c, d, sizeof(d))
+            || !to_long(d, &st->n) || st->n < 0 || st->n > 100000) {
+            set_err(err, el, line, "%s", usage);
+            return -1;
+        }
+        st->clocks = 0;
+        if (word(c, b, sizeof(b))) {
+            long k = 0;
+            if (strcmp(b, "sda_low=random") == 0) {
+                st->clocks = -1;
+            } else if (strncmp(b, "sda_low=", 8) != 0 || !to_long(b + 8, &k) || k < 1
+                       || k > 1000) {
+                set_err(err, el, line, "fault glitch: sda_low=<1..1000|random>");
+                return -1;
+            } else {
+                st->clocks = (int)k;
+            }
+        }
+        if (!no_more(c)) {
+            set_err(err, el, line, "%s", usage);
+            return -1;
+        }
+        st->fault = FAULT_GLITCH;
         return 0;
     }
     if (strcmp(a, "sda_low") == 0) {
@@ -553,6 +599,107 @@ static int parse_check_truth(step_t *st, cursor_t *c, int line, char *err, size_
     return 0;
 }
 
+/* fault_schedule <seconds> [seed=<n>] */
+static int parse_fault_schedule(step_t *st, cursor_t *c, int line, char *err, size_t el)
+{
+    static const char usage[] = "fault_schedule <seconds> [seed=<n>]";
+    char w[64];
+    if (!num_word(c, &st->secs) || st->secs < FS_MIN_SECONDS || st->secs > 1e5) {
+        set_err(err, el, line, "%s (%.0f..1e5 s)", usage, FS_MIN_SECONDS);
+        return -1;
+    }
+    if (word(c, w, sizeof(w))) {
+        if (strncmp(w, "seed=", 5) != 0 || !to_long(w + 5, &st->n) || st->n < 0
+            || st->n > 0xFFFFFFFFL || !no_more(c)) {
+            set_err(err, el, line, "%s", usage);
+            return -1;
+        }
+        st->has_seed = true;
+    }
+    return 0;
+}
+
+/* capture <name> <seconds> <regex> | expect_same <name> <seconds> */
+static int parse_capture(scenario_t *s, step_t *st, cursor_t *c, int line, char *err,
+                         size_t el)
+{
+    const bool same = st->kind == STEP_EXPECT_SAME;
+    const char *usage = same ? "expect_same <name> <seconds>"
+                             : "capture <name> <seconds> <regex>";
+    char w[80];
+    if (!word(c, w, sizeof(w)) || !acc_name_ok(w) || !num_word(c, &st->secs)
+        || st->secs < 0.0) {
+        set_err(err, el, line, "%s (name: letters, digits, _ - .)", usage);
+        return -1;
+    }
+    st->cap = -1;
+    for (int i = 0; i < s->ncap; i++) {
+        if (strcmp(s->cap_name[i], w) == 0) {
+            st->cap = i;
+        }
+    }
+    if (same) {
+        if (st->cap < 0 || !no_more(c)) {
+            set_err(err, el, line, st->cap < 0 ? "expect_same: no earlier capture %s"
+                                               : "expect_same: extra text after %s", w);
+            return -1;
+        }
+        return 0;
+    }
+    if (st->cap >= 0) {
+        set_err(err, el, line, "capture %s: the name is taken (compare with expect_same)", w);
+        return -1;
+    }
+    if (s->ncap == SCN_MAX_CAP) {
+        set_err(err, el, line, "capture: at most %d names", SCN_MAX_CAP);
+        return -1;
+    }
+    snprintf(s->cap_name[s->ncap], SCN_ACC_NAME, "%.31s", w);
+    st->cap = s->ncap++;
+    st->text = strdup(rest(c));
+    if (st->text == NULL || st->text[0] == '\0') {
+        set_err(err, el, line, "%s", usage);
+        return -1;
+    }
+    int rc = regcomp(&st->re, st->text, REG_EXTENDED | REG_NOSUB);
+    if (rc != 0) {
+        char m[128];
+        regerror(rc, &st->re, m, sizeof(m));
+        set_err(err, el, line, "capture: bad regex: %s", m);
+        return -1;
+    }
+    st->has_re = true;
+    return 0;
+}
+
+/* check_reg imu|mag <reg> <value> [mask=<m>] */
+static int parse_check_reg(step_t *st, cursor_t *c, int line, char *err, size_t el)
+{
+    static const char usage[] = "check_reg imu|mag <reg> <value> [mask=<m>]";
+    char a[16];
+    char b[16];
+    char d[32];
+    long reg;
+    long v;
+    long m = 0xFF;
+    if (!word(c, a, sizeof(a)) || (strcmp(a, "imu") != 0 && strcmp(a, "mag") != 0)
+        || !word(c, b, sizeof(b)) || !to_long(b, &reg) || reg < 0 || reg > 0x7F
+        || !word(c, d, sizeof(d)) || !to_long(d, &v) || v < 0 || v > 0xFF) {
+        set_err(err, el, line, "%s", usage);
+        return -1;
+    }
+    if (word(c, d, sizeof(d)) && (strncmp(d, "mask=", 5) != 0 || !to_long(d + 5, &m) || m < 0
+                                  || m > 0xFF || !no_more(c))) {
+        set_err(err, el, line, "%s", usage);
+        return -1;
+    }
+    snprintf(st->port, sizeof(st->port), "%.3s", a);
+    st->addr = (uint8_t)reg;
+    st->value = (uint8_t)v;
+    st->mask = (uint8_t)m;
+    return 0;
+}
+
 static int parse_tumble(step_t *st, cursor_t *c, int line, char *err, size_t el)
 {
     static const char usage[] = "tumble <seconds> [rate=<deg/s>] [seed=<n>] [nowait]";
@@ -820,6 +967,28 @@ static int parse_step(scenario_t *s, step_t *st, const char *text, int line, cha
     if (strcmp(kw, "fault") == 0) {
         st->kind = STEP_FAULT;
         return parse_fault(st, &c, line, err, el);
+    }
+    if (strcmp(kw, "fault_schedule") == 0) {
+        st->kind = STEP_FAULT_SCHEDULE;
+        return parse_fault_schedule(st, &c, line, err, el);
+    }
+    if (strcmp(kw, "capture") == 0 || strcmp(kw, "expect_same") == 0) {
+        st->kind = kw[0] == 'c' ? STEP_CAPTURE : STEP_EXPECT_SAME;
+        return parse_capture(s, st, &c, line, err, el);
+    }
+    if (strcmp(kw, "check_reg") == 0) {
+        st->kind = STEP_CHECK_REG;
+        return parse_check_reg(st, &c, line, err, el);
+    }
+    if (strcmp(kw, "check_oled") == 0) {
+        st->kind = STEP_CHECK_OLED;
+        if (!word(&c, w, sizeof(w)) || (strcmp(w, "dark") != 0 && strcmp(w, "lit") != 0)
+            || !no_more(&c)) {
+            set_err(err, el, line, "check_oled dark|lit");
+            return -1;
+        }
+        st->on = w[0] == 'l';
+        return 0;
     }
     if (strcmp(kw, "power_cycle") == 0) {
         st->kind = STEP_POWER_CYCLE;

@@ -10,6 +10,8 @@
  */
 #include "scenario_steps.h"
 
+#include "fault_sched.h"
+
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -88,6 +90,12 @@ typedef struct {
     /* check_truth */
     bool truth_found[3];
     double truth_meas[3][3];
+    /* capture <name>: the lines it kept */
+    struct {
+        char **lines;
+        size_t n;
+        const step_t *st;    /* the capture step: its regex */
+    } cap[SCN_MAX_CAP];
     /* loops */
     struct {
         size_t open;
@@ -754,12 +762,10 @@ static int exec_fault(exec_t *x, const step_t *st)
 {
     board_t *b = x->b;
     switch (st->fault) {
-    case FAULT_PORT_ABSENT: {
-        int port = bus_hub_port_find(b->hub, st->port);
-        bus_hub_set_port_absent(b->hub, port, st->on);
-        board_log(b, "fault: %s %s", st->port, st->on ? "unplugged" : "plugged in");
+    case FAULT_PORT_ABSENT:
+        /* a real unplug: the device loses power, and comes back in its power-on state */
+        board_plug(b, bus_hub_port_find(b->hub, st->port), !st->on);
         return EXEC_OK;
-    }
     case FAULT_ADDR_ABSENT:
         bus_hub_set_addr_absent(b->hub, st->addr, st->on);
         board_log(b, "fault: address 0x%02x %s", st->addr, st->on ? "absent" : "present");
@@ -767,6 +773,16 @@ static int exec_fault(exec_t *x, const step_t *st)
     case FAULT_NACK:
         bus_hub_nack_nth(b->hub, st->addr, (uint32_t)st->n);
         board_log(b, "fault: NACK byte %ld to 0x%02x", st->n, st->addr);
+        return EXEC_OK;
+    case FAULT_NACK_STORM:
+        bus_hub_nack_storm(b->hub, st->addr, (uint64_t)(st->secs * 1e9), st->v[0]);
+        board_log(b, "fault: NACK storm at 0x%02x for %.3f s, p=%.3f", st->addr, st->secs,
+                  st->v[0]);
+        return EXEC_OK;
+    case FAULT_GLITCH:
+        bus_hub_glitch(b->hub, st->addr, (uint32_t)st->n, st->clocks);
+        board_log(b, "fault: glitch at byte %ld of the next transfer at 0x%02x%s", st->n,
+                  st->addr, st->clocks != 0 ? ", SDA held" : "");
         return EXEC_OK;
     case FAULT_SDA_LOW: {
         int k = bus_hub_sda_hold(b->hub, (uint64_t)(st->secs * 1e9), (int)st->n);
@@ -794,6 +810,296 @@ static int exec_fault(exec_t *x, const step_t *st)
     default:
         return exec_fail(x, "fault: not implemented");
     }
+}
+
+/* ------------------------------------------------------------------ fault_schedule */
+
+/* Put event @p e on the board (start) or take it off (end), noting what happened. */
+static void sched_apply(board_t *b, fs_event_t *e, bool start)
+{
+    const uint64_t now = board_now_ns(b);
+    bool by_clocks = false;
+    switch (e->kind) {
+    case FS_IMU_ABSENT:
+    case FS_OLED_ABSENT:
+        board_plug(b, e->kind == FS_IMU_ABSENT ? b->port_imu : b->port_oled, !start);
+        if (!start) {
+            e->t_end_ns = now;
+        }
+        break;
+    case FS_SDA_STUCK:
+    case FS_SDA_CLOCKS:
+        if (start) {
+            (void)bus_hub_sda_hold(b->hub, (uint64_t)(e->dur_s * 1e9),
+                                   e->kind == FS_SDA_CLOCKS ? e->clocks : 0);
+        } else {
+            const uint64_t t = bus_hub_sda_released_ns(b->hub, &by_clocks);
+            e->t_end_ns = t >= e->t_start_ns && t <= now ? t : now;
+            e->released_by_clocks = by_clocks;
+        }
+        break;
+    case FS_STORM:
+        bus_hub_nack_storm(b->hub, e->addr, start ? (uint64_t)(e->dur_s * 1e9) : 0u, e->p);
+        if (!start) {
+            e->t_end_ns = now;
+        }
+        break;
+    case FS_GLITCH:
+    default:
+        if (start) {
+            bus_hub_glitch(b->hub, e->addr, e->byte, e->clocks);
+            break;
+        }
+        e->t_fired_ns = bus_hub_glitch_fired_ns(b->hub);
+        e->fired = e->t_fired_ns != UINT64_MAX;
+        e->t_end_ns = e->fired ? e->t_fired_ns : now;
+        if (!e->fired) {
+            bus_hub_glitch(b->hub, e->addr, 0u, 0);
+        } else if (e->clocks != 0) {
+            const uint64_t t = bus_hub_sda_released_ns(b->hub, &by_clocks);
+            e->t_end_ns = t >= e->t_fired_ns && t <= now ? t : now;
+            e->released_by_clocks = by_clocks && t >= e->t_fired_ns;
+        }
+        break;
+    }
+    if (start) {
+        e->t_start_ns = now;
+    }
+}
+
+static uint64_t secs_to_ns(double s)
+{
+    return (uint64_t)(s * 1e9 + 0.5);
+}
+
+static int exec_fault_schedule(exec_t *x, const step_t *st, uint64_t t0)
+{
+    board_t *b = x->b;
+    fs_plan_t plan;
+    char why[900];
+    const uint32_t seed = st->has_seed ? (uint32_t)st->n : b->cfg.seed;
+    if (fs_plan_draw(&plan, st->secs, seed, b->mpu != NULL, b->ssd_live, why,
+                     sizeof(why)) != 0) {
+        return exec_fail(x, "%s", why);
+    }
+    board_note(b, "fault_schedule: seed %u, %d events in %.1f s", (unsigned)seed, plan.n,
+               st->secs);
+    for (int i = 0; i < plan.n; i++) {
+        char d[96];
+        fs_event_describe(&plan.ev[i], d, sizeof(d));
+        board_note(b, "fault_schedule: %d/%d at +%.3f s: %s", i + 1, plan.n, plan.ev[i].at_s, d);
+    }
+    const uint64_t line0 = uart_bridge_line_end(b->uart);
+    const uint32_t resets0 = b->mcu_resets;
+    const uint32_t cycles0 = b->power_cycles;
+    bool oled_hit = false;
+    for (int i = 0; i < plan.n; i++) {
+        fs_event_t *e = &plan.ev[i];
+        int rc = exec_run(x, t0 + secs_to_ns(e->at_s), NULL, NULL);
+        if (rc != EXEC_OK) {
+            return rc;
+        }
+        sched_apply(b, e, true);
+        rc = exec_run(x, e->t_start_ns + secs_to_ns(e->dur_s), NULL, NULL);
+        while (rc == EXEC_OK && bus_hub_sda_is_held(b->hub)) {
+            /* a glitch's hold that began late: until its own time-out at most */
+            const uint64_t t = bus_hub_next_event_ns(b->hub);
+            if (t <= board_now_ns(b)) {
+                bus_hub_poll(b->hub);
+            } else {
+                rc = exec_run(x, t, NULL, NULL);
+            }
+        }
+        if (rc != EXEC_OK) {
+            return rc;
+        }
+        sched_apply(b, e, false);
+        oled_hit = oled_hit || e->kind == FS_OLED_ABSENT
+                   || ((e->kind == FS_STORM || e->kind == FS_GLITCH) && e->addr == FS_ADDR_OLED);
+    }
+    int rc = exec_run(x, t0 + secs_to_ns(st->secs), NULL, NULL);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    const uint64_t t_end = board_now_ns(b);
+
+    /* the lines of the schedule's time: @fault, @boot; and how the records flowed */
+    const uint64_t line_end = uart_bridge_line_end(b->uart);
+    fs_line_t *lines = calloc((size_t)(line_end - line0) + 1u, sizeof(*lines));
+    if (lines == NULL) {
+        return exec_fail(x, "out of memory");
+    }
+    size_t nl = 0;
+    long records = 0;
+    uint64_t last_rec = t0;
+    uint64_t gap_max = 0;
+    for (uint64_t k = line0; k < line_end; k++) {
+        const uart_line_t *l = uart_bridge_line(b->uart, k);
+        if (l == NULL) {
+            continue;
+        }
+        const int r = fs_line_parse(l->text, l->t_ns, &lines[nl]);
+        if (r < 0) {
+            free(lines);
+            return exec_fail(x, "fault_schedule: a @fault line without a known device (i2c imu "
+                             "mag oled) at %.3f s: %s", (double)l->t_ns / 1e9, l->text);
+        }
+        nl += (size_t)r;
+        if (strchr("#!@=", l->text[0]) == NULL && strchr(l->text, ':') != NULL) {
+            records++;
+            if (l->t_ns - last_rec > gap_max) {
+                gap_max = l->t_ns - last_rec;
+            }
+            last_rec = l->t_ns;
+        }
+    }
+    if (t_end - last_rec > gap_max) {
+        gap_max = t_end - last_rec;
+    }
+    const bool ok = fs_judge(&plan, lines, nl, t0, t_end, why, sizeof(why));
+    free(lines);
+    for (int i = 0; i < plan.n; i++) {
+        char sum[400];
+        fs_event_summary(&plan, i, sum, sizeof(sum));
+        board_note(b, "fault_schedule: %s", sum);
+    }
+    board_note(b, "fault_schedule: %ld data records, longest gap between them %.1f ms", records,
+               (double)gap_max / 1e6);
+    if (!ok) {
+        return exec_fail(x, "%s", why);
+    }
+    if (b->mcu_resets != resets0 || b->power_cycles != cycles0) {
+        return exec_fail(x, "fault_schedule seed %u: the MCU was reset %u times (watchdog)",
+                         (unsigned)seed, (unsigned)(b->mcu_resets - resets0));
+    }
+    if (oled_hit) {
+        oled_view_t v;
+        board_oled_view(b, &v);
+        if (!v.on || oled_view_lit(&v) == 0) {
+            return exec_fail(x, "fault_schedule seed %u: the display is %s after the schedule "
+                             "(not set up again after its fault)", (unsigned)seed,
+                             !v.on ? "off" : "blank");
+        }
+    }
+    return EXEC_OK;
+}
+
+/* ------------------------------------------------------------------ capture, expect_same */
+
+/* The lines from the cursor on that match @p re, during @p secs. */
+static int collect_lines(exec_t *x, const step_t *st, const regex_t *re, uint64_t t0,
+                         char ***out, size_t *nout)
+{
+    int rc = exec_run(x, t0 + secs_to_ns(st->secs), NULL, NULL);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    uart_bridge_t *ub = x->b->uart;
+    const uint64_t end = uart_bridge_line_end(ub);
+    char **v = calloc((size_t)(end - x->cursor) + 1u, sizeof(*v));
+    size_t n = 0;
+    if (v == NULL) {
+        return exec_fail(x, "out of memory");
+    }
+    for (uint64_t k = x->cursor; k < end; k++) {
+        const uart_line_t *l = uart_bridge_line(ub, k);
+        if (l != NULL && regexec(re, l->text, 0, NULL, 0) == 0) {
+            v[n] = strdup(l->text);
+            if (v[n++] == NULL) {
+                return exec_fail(x, "out of memory");
+            }
+        }
+    }
+    *out = v;
+    *nout = n;
+    return EXEC_OK;
+}
+
+static void free_lines(char **v, size_t n)
+{
+    for (size_t i = 0; i < n && v != NULL; i++) {
+        free(v[i]);
+    }
+    free(v);
+}
+
+static int exec_capture(exec_t *x, const step_t *st, uint64_t t0)
+{
+    char **v = NULL;
+    size_t n = 0;
+    int rc = collect_lines(x, st, &st->re, t0, &v, &n);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    if (n == 0) {
+        free_lines(v, n);
+        return exec_fail(x, "capture %s: no line matches '%s' within %.3g s",
+                         x->s->cap_name[st->cap], st->text, st->secs);
+    }
+    free_lines(x->cap[st->cap].lines, x->cap[st->cap].n);
+    x->cap[st->cap].lines = v;
+    x->cap[st->cap].n = n;
+    x->cap[st->cap].st = st;
+    board_note(x->b, "capture %s: %zu lines", x->s->cap_name[st->cap], n);
+    return EXEC_OK;
+}
+
+static int exec_expect_same(exec_t *x, const step_t *st, uint64_t t0)
+{
+    const char *name = x->s->cap_name[st->cap];
+    const step_t *cs = x->cap[st->cap].st;
+    if (cs == NULL) {
+        return exec_fail(x, "expect_same %s: nothing captured yet", name);
+    }
+    char **v = NULL;
+    size_t n = 0;
+    int rc = collect_lines(x, st, &cs->re, t0, &v, &n);
+    if (rc != EXEC_OK) {
+        return rc;
+    }
+    char **was = x->cap[st->cap].lines;
+    const size_t nwas = x->cap[st->cap].n;
+    for (size_t i = 0; i < n || i < nwas; i++) {
+        if (i >= n || i >= nwas || strcmp(v[i], was[i]) != 0) {
+            rc = exec_fail(x, "expect_same %s: line %zu of %zu is '%s', captured: '%s' "
+                           "(%zu lines)", name, i + 1, n, i < n ? v[i] : "(none)",
+                           i < nwas ? was[i] : "(none)", nwas);
+            free_lines(v, n);
+            return rc;
+        }
+    }
+    free_lines(v, n);
+    board_note(x->b, "expect_same %s: the same %zu lines", name, n);
+    return EXEC_OK;
+}
+
+static int exec_check_reg(exec_t *x, const step_t *st)
+{
+    board_t *b = x->b;
+    if (b->mpu == NULL) {
+        return exec_fail(x, "check_reg: no IMU fitted on this board");
+    }
+    const bool mag = st->port[0] == 'm';
+    const uint8_t v = mag ? mpu_model_ak_peek(b->mpu, st->addr) : mpu_model_peek(b->mpu,
+                                                                                 st->addr);
+    if ((v & st->mask) != (st->value & st->mask)) {
+        return exec_fail(x, "check_reg %s 0x%02x: 0x%02x, expected 0x%02x (mask 0x%02x)",
+                         st->port, st->addr, v, st->value, st->mask);
+    }
+    return EXEC_OK;
+}
+
+static int exec_check_oled(exec_t *x, const step_t *st)
+{
+    oled_view_t v;
+    board_oled_view(x->b, &v);
+    const unsigned lit = v.on ? (unsigned)oled_view_lit(&v) : 0u;
+    if (st->on != (lit != 0u)) {
+        return exec_fail(x, "check_oled %s: the display is %s with %u pixels lit",
+                         st->on ? "lit" : "dark", v.on ? "on" : "off",
+                         (unsigned)oled_view_lit(&v));
+    }
+    return EXEC_OK;
 }
 
 static int exec_send(exec_t *x, const step_t *st)
@@ -903,6 +1209,16 @@ static int exec_step(exec_t *x, const step_t *st, size_t *next)
         return exec_check_truth(x, st, t0);
     case STEP_FAULT:
         return exec_fault(x, st);
+    case STEP_FAULT_SCHEDULE:
+        return exec_fault_schedule(x, st, t0);
+    case STEP_CAPTURE:
+        return exec_capture(x, st, t0);
+    case STEP_EXPECT_SAME:
+        return exec_expect_same(x, st, t0);
+    case STEP_CHECK_REG:
+        return exec_check_reg(x, st);
+    case STEP_CHECK_OLED:
+        return exec_check_oled(x, st);
     case STEP_POWER_CYCLE:
         board_power_cycle(b, st->secs);
         x->cursor = uart_bridge_line_end(b->uart);
@@ -1000,6 +1316,9 @@ int scenario_run(scenario_t *s, board_t *b)
         uart_bridge_trim(b->uart, keep);
         uint64_t now = board_now_ns(b);
         physics_trim(b->phys, now > 5000000000u ? now - 5000000000u : 0);
+    }
+    for (int i = 0; i < SCN_MAX_CAP; i++) {
+        free_lines(x.cap[i].lines, x.cap[i].n);
     }
     uart_bridge_flush(b->uart);
     fflush(stdout);

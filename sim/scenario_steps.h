@@ -43,7 +43,12 @@ typedef enum {
     STEP_NOTE,
     STEP_CUT_POWER,
     STEP_LOOP,
-    STEP_END
+    STEP_END,
+    STEP_FAULT_SCHEDULE,
+    STEP_CAPTURE,
+    STEP_EXPECT_SAME,
+    STEP_CHECK_REG,
+    STEP_CHECK_OLED
 } step_kind_t;
 
 typedef enum {
@@ -53,12 +58,15 @@ typedef enum {
     FAULT_SDA_LOW,           /* sda_low <seconds> [clocks=<k|random>] */
     FAULT_IMU_STUCK,
     FAULT_MAG_FROZEN,
-    FAULT_IMU_NACK_AFTER     /* imu nack_after <n> (the model's own) */
+    FAULT_IMU_NACK_AFTER,    /* imu nack_after <n> (the model's own) */
+    FAULT_NACK_STORM,        /* nack_storm <addr> <seconds> [p=<probability>] */
+    FAULT_GLITCH             /* glitch <addr> <k> [sda_low=<clocks|random>] */
 } fault_kind_t;
 
 #define SCN_TUMBLE_RATE_DPS 90.0  /* tumble's default rate */
 #define SCN_MAX_ACC 8        /* named accumulators of check_angles into=<name> */
 #define SCN_ACC_NAME 32
+#define SCN_MAX_CAP 8        /* named captures of capture <name> */
 
 /* check_angles / check_rms: the angles compared, index into step_t tol. roll, pitch and
  * heading keep the indices 0..2 they always had; yaw (the fused attitude's yaw, `angles` stream
@@ -88,8 +96,13 @@ typedef struct {
     bool nowait;
     bool on;
     fault_kind_t fault;
-    char port[8];            /* "imu" / "oled" */
-    uint8_t addr;
+    char port[8];            /* "imu" / "oled"; check_reg: "imu" / "mag" */
+    uint8_t addr;            /* fault: 7-bit address; check_reg: the register */
+    int clocks;              /* fault glitch: SDA hold clocks (0 none, -1 random) */
+    uint8_t value;           /* check_reg */
+    uint8_t mask;
+    bool has_seed;           /* fault_schedule: seed= given (in n), else the board's */
+    int cap;                 /* capture / expect_same: index of the name */
     char *text;              /* send / expect / reject / note / file names */
     uint8_t *bytes;          /* sendraw */
     size_t nbytes;
@@ -106,6 +119,8 @@ struct scenario {
     scenario_board_t board;
     char acc_name[SCN_MAX_ACC][SCN_ACC_NAME];  /* accumulator names, in order of first use */
     int nacc;
+    char cap_name[SCN_MAX_CAP][SCN_ACC_NAME];  /* capture names, in order */
+    int ncap;
 };
 
 #endif /* SCENARIO_STEPS_H */

@@ -273,6 +273,16 @@ static void sp_trace_save(void)
     }
 }
 
+/* The 4-pin module's RES# is an on-board RC network, not an AVR pin: one reset pulse at
+ * power-on puts the controller in its datasheet reset state (display off, page addressing;
+ * simavr's part also clears its RAM). */
+static void board_ssd_power_on(board_t *b)
+{
+    avr_raise_irq(b->ssd.irq + IRQ_SSD1306_RESET, 1);
+    avr_raise_irq(b->ssd.irq + IRQ_SSD1306_RESET, 0);
+    avr_raise_irq(b->ssd.irq + IRQ_SSD1306_RESET, 1);
+}
+
 static int board_build_avr(board_t *b, uint64_t start_cycle)
 {
     struct avr_t *avr = avr_make_mcu_by_name("atmega328p");
@@ -317,11 +327,7 @@ static int board_build_avr(board_t *b, uint64_t start_cycle)
                         b->ssd.irq + IRQ_SSD1306_TWI_OUT);
         avr_connect_irq(b->ssd.irq + IRQ_SSD1306_TWI_IN,
                         bus_hub_port_from_slave(b->hub, b->port_oled));
-        /* the 4-pin module's RES# is an on-board RC network, not an AVR pin: one reset
-         * pulse at power-on puts the controller in its datasheet reset state */
-        avr_raise_irq(b->ssd.irq + IRQ_SSD1306_RESET, 1);
-        avr_raise_irq(b->ssd.irq + IRQ_SSD1306_RESET, 0);
-        avr_raise_irq(b->ssd.irq + IRQ_SSD1306_RESET, 1);
+        board_ssd_power_on(b);
         b->ssd_live = true;
     }
     if (b->mpu != NULL) {
@@ -486,6 +492,24 @@ int board_open(board_t *b, const char *elf_path, const board_config_t *cfg,
     return 0;
 }
 
+void board_plug(board_t *b, int port, bool plugged)
+{
+    if (bus_hub_port_is_absent(b->hub, port) == !plugged) {
+        return;
+    }
+    bus_hub_set_port_absent(b->hub, port, !plugged);
+    /* unplugged: no power, every register lost; plugged in: the power-on reset. Both are the
+     * chip's reset state, the second one restarts its start-up time. */
+    if (port == b->port_imu && b->mpu != NULL) {
+        mpu_model_power_on(b->mpu, board_now_ns(b));
+        mpu9250_part_sync(&b->mpu_part);
+    } else if (port == b->port_oled && b->ssd_live) {
+        board_ssd_power_on(b);
+    }
+    board_log(b, "%s %s (%s)", port == b->port_imu ? "imu" : "oled",
+              plugged ? "plugged in" : "unplugged", plugged ? "power-on reset" : "no power");
+}
+
 void board_oled_view(const board_t *b, oled_view_t *v)
 {
     if (b->ssd_live) {
@@ -550,8 +574,10 @@ void board_power_cycle(board_t *b, double off_s)
     uint64_t next = b->avr->cycle + off_cycles;
     size_t dropped = uart_bridge_drop_input(b->uart);
     board_log(b, "power off%s", dropped != 0 ? " (unsent input dropped)" : "");
-    board_destroy_avr(b);
+    /* the slaves let go of SDA as the power goes (while the avr_t, the clock of the hub's
+     * log line, is still there) */
     bus_hub_power_cycle(b->hub);
+    board_destroy_avr(b);
     if (eeprom_store_save(&b->eeprom) != 0) {
         fprintf(stderr, "marg-sim: cannot save the EEPROM to %s\n", b->eeprom.path);
     }

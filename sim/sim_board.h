@@ -144,6 +144,15 @@ void board_power_cycle(board_t *b, double off_s);
 /** @brief Reset the MCU only (external: EXTRF; brown-out: BORF); devices keep their state. */
 void board_reset(board_t *b, board_reset_t kind);
 
+/**
+ * @brief Unplug (@p plugged false) or plug back in the device of hub port @p port (b->port_imu,
+ * b->port_oled). Unplugged, a breakout has no power: the MPU9250 and its AK8963 lose every
+ * register (INT low), the SSD1306 goes dark; plugged back in, each starts from its power-on
+ * reset (the MPU's 11 ms start-up, the display off with its RAM cleared). Nothing happens if
+ * the port is already in that state.
+ */
+void board_plug(board_t *b, int port, bool plugged);
+
 /** @brief The OLED picture now (blank when no display is fitted). */
 void board_oled_view(const board_t *b, oled_view_t *v);
 
