@@ -39,7 +39,8 @@ void calib_apply_mag(const calib_t *c, float v[3]);
 /**
  * @brief Plausibility of every stored value: finite, offsets and matrices inside what a real
  * sensor can need (accel offset < 5 m/s^2, gyro bias < 50 deg/s, hard iron < 1000 uT, matrix
- * diagonals 0.5..2, off-diagonals below 0.5, declination -180..180).
+ * diagonals 0.5..2, off-diagonals below 0.5, declination -180..180), and a soft iron of
+ * positive determinant (neither singular nor mirroring).
  */
 bool calib_is_plausible(const calib_t *c);
 

@@ -39,7 +39,8 @@ enum {
     FVM_K_HALF_RAD, /**< pi / 360: degrees to half angles in rad */
     FVM_K_RSQRT_A,  /**< the Newton step of FVM_RSQRT0: y0 A (B - x y0^2) */
     FVM_K_RSQRT_B,
-    FVM_K_ROLL_MIN, /**< -179.99998, the float above -180 (x <= -180 is this > x) */
+    FVM_K_ROLL_MIN, /**< -179.99498, the float above -179.994995 (x <= -179.994995, which
+                         prints as -180.00, is this > x) */
     /* the filter's constants (fusion.h, fusion.c) */
     FVM_K_BIAS_MAX,     /**< the bias feedback's bound, rad/s */
     FVM_K_STILL_TURN2,  /**< FUSION_STILL_TURN^2 */

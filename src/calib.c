@@ -2,8 +2,10 @@
  * @file calib.c
  * @brief Calibration model.
  */
+#include <stddef.h>
 #include <string.h>
 #include "calib.h"
+#include "fvm.h"
 #include "mag_fit.h"
 #include "pgm.h"
 #include "status.h"
@@ -88,6 +90,21 @@ static NOINLINE uint32_t key(uint32_t bits)
     return ((bits & 0x80000000uL) != 0u) ? ~bits : (bits ^ 0x80000000uL);
 }
 
+/* The soft iron must keep the field's dimensions and handedness: det M > 0 (a singular or
+ * mirroring matrix fits the entries' ranges; with them, det > 0 also makes a symmetric M
+ * positive definite: a diagonal >= 0.5 and off-diagonals <= 0.5 leave every 2 x 2 principal
+ * minor >= 0). On the float stack machine (bank a the matrix): det expanded along row 0, as
+ * the flag m00 A + m02 C > m01 B of its three cofactor terms (false for a NaN). */
+enum { D00 = 0, D01, D02, D10, D11, D12, D20, D21, D22 };
+#define MINOR(a, b, c, d) a, b, FVM_MUL, c, d, FVM_MUL, FVM_SUB, FVM_MUL
+static const uint8_t P_DET_POSITIVE[] PROGMEM = {
+    D00, MINOR(D11, D22, D12, D21), D02, MINOR(D10, D21, D11, D20), FVM_ADD,
+    D01, MINOR(D10, D22, D12, D20), FVM_GT, FVM_END
+};
+/* calib_is_plausible() finds the soft iron 11 floats before the end of the floats */
+typedef char calib_mag_m_place[(offsetof(calib_t, mag_m) == 18u * sizeof(float) &&
+                                offsetof(calib_t, flags) == 29u * sizeof(float)) ? 1 : -1];
+
 bool calib_is_plausible(const calib_t *c)
 {
     /* the floats lead calib_t in record order (checked at compile time in cal_store.c) */
@@ -106,5 +123,10 @@ bool calib_is_plausible(const calib_t *c)
             }
         }
     }
-    return (c->flags & 0xF8u) == 0u;
+    if ((c->flags & 0xF8u) != 0u) {
+        return false;
+    }
+    /* v is past the floats now: the soft iron is 11 floats back (mag_m, field, decl) */
+    float *m = (float *)(uintptr_t)(v - 11);
+    return (fvm_run(P_DET_POSITIVE, m, m) & 1u) != 0u;
 }

@@ -33,6 +33,9 @@ static int32_t bits_of(float x)
 
 #define BITS_360 0x43B40000L   /* 360.0f */
 #define BITS_1E6 0x49742400L   /* 1.0e6f */
+/* 359.994995f, the smallest float that two decimals (term_fixed(), the records) round up to
+ * "360.00": from there up the result is 0, so that a printed heading stays in [0, 360) */
+#define BITS_PRINTS_360 0x43B3FF5CL
 
 NOINLINE float angles_wrap360(float deg)
 {
@@ -41,12 +44,15 @@ NOINLINE float angles_wrap360(float deg)
     }
     /* the same steps as "subtract 360 while >= 360, add 360 while < 0": a value pushed up to
      * exactly 360 (-1e-8 + 360 rounds to 360.0f in float) goes round once more to 0, so the
-     * interval stays half-open */
+     * interval stays half-open; the last 0.005 deg below 360 are 0 as well (the printed
+     * resolution: the same angle) */
     for (;;) {
         const int32_t b = bits_of(deg);
         float step;   /* one addition call: x - 360 is x + (-360), bit for bit */
         if (b >= BITS_360) {
             step = -360.0f;
+        } else if (b >= BITS_PRINTS_360) {
+            return 0.0f;
         } else if (b < 0 && b != INT32_MIN) {
             step = 360.0f;   /* negative; -0 (INT32_MIN) stays, as -0 < 0 is false */
         } else {
@@ -68,7 +74,9 @@ enum { S_Y = FVM_SPLIT, S_X, S_SP, S_CP, S_ST, S_CT };
 #define ATAN2_DEG FVM_ATAN2, FVM_K_DEG, FVM_MUL
 
 /* pitch atan2(f_x, sqrt(f_y^2 + f_z^2)) into S_X, roll atan2(-f_y, -f_z) into S_Y; the flag:
- * roll <= -180 (as -179.99998, the float above -180, > roll: false for a NaN) */
+ * roll <= -179.994995, the largest float that two decimals (term_fixed(), the records) round
+ * to "-180.00" (as -179.99498, the float above it, > roll: false for a NaN): such a roll is
+ * 180, so that a printed roll stays in (-180, 180] */
 static const uint8_t P_TILT[] PROGMEM = {
     V0, V1, V1, FVM_MUL, V2, V2, FVM_MUL, FVM_ADD, FVM_SQRT, ATAN2_DEG, FVM_ST(S_X),
     FVM_K_ROLL_MIN, V1, FVM_NEG, V2, FVM_NEG, ATAN2_DEG, FVM_DUP, FVM_ST(S_Y), FVM_GT, FVM_END
