@@ -8,6 +8,7 @@
 #include "cmd_parse.h"
 #include "line_reader.h"
 #include "term.h"
+#include "fake_nvm.h"
 #include "unit.h"
 
 /* what the code under test printed (test/unit.c) */
@@ -18,21 +19,9 @@
 
 static mpu9250_t dev;
 static app_t app;
-static uint8_t eeprom[1024];
-
-static void mem_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
-{
-    (void)ctx;
-    memcpy(dst, &eeprom[addr], len);
-}
-
-static void mem_write(void *ctx, uint16_t addr, const void *src, uint16_t len)
-{
-    (void)ctx;
-    memcpy(&eeprom[addr], src, len);
-}
-
-static const nvm_if_t nvm = { mem_read, mem_write, 0 };
+/* the EEPROM (test/fakes/fake_nvm.c) */
+#define eeprom fake_nvm_bytes
+#define nvm fake_nvm
 
 static void setup(imu_kind_t imu, bool has_mag)
 {

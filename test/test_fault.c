@@ -8,6 +8,7 @@
 #include "app.h"
 #include "fault.h"
 #include "term.h"
+#include "fake_nvm.h"
 #include "unit.h"
 
 #define out unit_out
@@ -15,23 +16,12 @@
 
 static mpu9250_t dev;
 static app_t app;
-static uint8_t eeprom[1024];
+/* the EEPROM (test/fakes/fake_nvm.c) */
+#define eeprom fake_nvm_bytes
+#define nvm fake_nvm
 static uint32_t now_ms;
 static uint32_t rng = 12345u;
 
-static void mem_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
-{
-    (void)ctx;
-    memcpy(dst, &eeprom[addr], len);
-}
-
-static void mem_write(void *ctx, uint16_t addr, const void *src, uint16_t len)
-{
-    (void)ctx;
-    memcpy(&eeprom[addr], src, len);
-}
-
-static const nvm_if_t nvm = { mem_read, mem_write, 0 };
 
 static void setup(bool has_mag)
 {

@@ -21,6 +21,7 @@
 #include "mag_fit.h"
 #include "sensor_angles.h"
 #include "term.h"
+#include "fake_nvm.h"
 #include "unit.h"
 
 /* ------------------------------------------------------------------ PRNG and generators */
@@ -1398,21 +1399,9 @@ static void test_props_accel_solve_finite_or_refused(void)
 
 static mpu9250_t app_dev;
 static app_t app;
-static uint8_t app_eeprom[1024];
-
-static void mem_read(void *ctx, uint16_t addr, void *dst, uint16_t len)
-{
-    (void)ctx;
-    memcpy(dst, &app_eeprom[addr], len);
-}
-
-static void mem_write(void *ctx, uint16_t addr, const void *src, uint16_t len)
-{
-    (void)ctx;
-    memcpy(&app_eeprom[addr], src, len);
-}
-
-static const nvm_if_t app_nvm = { mem_read, mem_write, 0 };
+/* the EEPROM (test/fakes/fake_nvm.c) */
+#define app_eeprom fake_nvm_bytes
+#define app_nvm fake_nvm
 
 static long records_seen;
 static long record_failures;
