@@ -215,33 +215,29 @@ static void reader_done(reader_t *r, uint32_t now)
  * the IMU's fault. Either way the samples stop: the app starts its estimates over when they
  * come back, rather than carry on from an attitude that missed the time between.
  */
-static void sensors_lost(void)
-{
-    app_sensors_restarted(&app);
-}
-
 static void bus_failed(reader_t *r, status_t st)
 {
     if (st != STATUS_NACK && twi_recover() != STATUS_OK) {
         fault_raise(&app.fault, FAULT_I2C, FAULT_SDA_LOW);
-        sensors_lost();
+        app_sensors_restarted(&app);
         return;
     }
     if (r != 0 && ++r->fails >= BOARD_IMU_FAILS && imu.imu != IMU_NONE) {
         fault_raise(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
-        sensors_lost();
+        app_sensors_restarted(&app);
     }
 }
 
 /* The IMU's whole set-up again (a replugged chip is in its power-on state; one that only
- * missed some transfers is reset to a known one). The calibration lives in the app, so it
- * applies again with the first sample. */
+ * missed some transfers is reset to a known one). The estimates start over either way (the
+ * magnetometer may have come or gone); the calibration lives in the app, so it applies again
+ * with the first sample. */
 static void restart_imu(reader_t *r)
 {
     if (mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT) == STATUS_OK) {
         fault_end(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
-        sensors_lost();   /* the magnetometer may have come or gone */
     }
+    app_sensors_restarted(&app);
     r->left = 0u;
     r->fails = 0u;
     r->samples_ms = (uint16_t)timebase_ms();
@@ -273,7 +269,6 @@ static NOINLINE void recover(void)
     r->probe_ms = (uint16_t)(now + BOARD_PROBE_MS);
     if (stopped) {
         r->probe_ms = (uint16_t)(now + BOARD_RESTART_MS);
-        sensors_lost();
         restart_imu(r);
         return;
     }
@@ -378,30 +373,28 @@ static bool between_pages(void)
     return !calp_is_running(&app.calp);
 }
 
+/* The sensor's transfers that are due or running, until the bus is free. */
+static void serve_sensor_until_idle(void)
+{
+    do {
+        serve_sensor();
+    } while (twi_is_busy() || reader.phase != RD_IDLE);
+}
+
 /* One display transfer that never makes the sensor wait longer than itself: a burst that is
- * due or running goes first, and the sensor is served while the chunk is on the bus. */
+ * due or running goes before the chunk and after it. During the chunk nothing else may start
+ * a transfer, so that the result taken is the chunk's own. */
 static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
                                  uint8_t *rdata, uint8_t rlen)
 {
     (void)ctx;
-    do {
-        serve_sensor();
-    } while (twi_is_busy() || reader.phase != RD_IDLE);
+    serve_sensor_until_idle();
     status_t st = STATUS_BUS;   /* nothing goes out while SDA is held low */
     if (!fault_on(&app.fault, FAULT_I2C)) {
         st = twi_start(addr, wdata, wlen, rdata, rlen);
         if (st == STATUS_OK) {
-            const uint16_t t0 = (uint16_t)timebase_ms();   /* a bound of ms: 16 bits */
-            /* nothing else may start a transfer before this one's result is taken */
-            while (twi_is_busy() &&
-                   (uint16_t)((uint16_t)timebase_ms() - t0) <= BOARD_READ_LIMIT_MS) {
-            }
-            /* bounded: aborts and resets the TWI on time-out */
-            st = twi_wait();
-            /* then the sensor's transfers that are due, before anything else */
-            do {
-                serve_sensor();
-            } while (twi_is_busy() || reader.phase != RD_IDLE);
+            st = twi_wait();   /* bounded: aborts and resets the TWI on time-out */
+            serve_sensor_until_idle();
         }
         if (st == STATUS_NACK) {
             /* (not while display_probe() looks for one that is missing) */

@@ -775,9 +775,12 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     OPAQUE(a);
     const mpu9250_t *dev = a->dev;
     PROFILE_MARK(PROFILE_SAMPLE);
-    /* the data checks' times (app_tick() judges them): the bytes of accel, temp and gyro
-     * against the last sample's, any of them at the end of its range, the field's flags */
-    if (memcmp(raw->accel, app->raw.accel, RAW_IMU_BYTES) != 0) {
+    /* the data checks' times (app_tick() judges them): at the sample that ends a window, its
+     * bytes of accel, temp and gyro against the sample before (noise changes them at every
+     * sample; once a window is enough to see that they stopped); at every sample, any reading
+     * at the end of its range; the field's flags */
+    if (a->win_n + 1u >= APP_WINDOW &&
+        memcmp(raw->accel, app->raw.accel, RAW_IMU_BYTES) != 0) {
         app->imu_changed_ms = now_ms;
     }
     const int16_t *v = raw->accel;
