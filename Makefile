@@ -37,7 +37,8 @@ AVR_CFLAGS  := -mmcu=atmega328p -DF_CPU=16000000UL -DFW_VERSION=\"$(FW_VERSION)\
                $(WARN) \
                -Iinclude -Ifirmware \
                -isystem /usr/include/simavr
-AVR_LDFLAGS := -mmcu=atmega328p -Os -flto -mcall-prologues $(AVR_TUNE) -mrelax -Wl,--gc-sections \
+AVR_LDFLAGS := -mmcu=atmega328p -Os -flto -ffunction-sections -mcall-prologues $(AVR_TUNE) -mrelax \
+               -Wl,--gc-sections \
                -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000 -lm
 AVR_OBJ     := $(patsubst %.c,$(AVR_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
 ELF         := $(AVR_DIR)/marg.elf
@@ -54,8 +55,15 @@ $(AVR_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
 	@mkdir -p $(dir $@)
 	$(AVR_CC) $(AVR_CFLAGS) -c $< -o $@
 
-$(ELF): $(AVR_OBJ)
-	$(AVR_CC) $(AVR_LDFLAGS) $^ -o $@ -lm
+# Two links: the first (in the compiler's order) tells tools/link_order.py every function's size
+# and every call and jump between them; the second places the functions in the order it finds,
+# where most calls and jumps reach their target in the 2-byte relative form (README "Size").
+$(ELF): $(AVR_OBJ) tools/link_order.py
+	$(AVR_CC) $(AVR_LDFLAGS) $(AVR_OBJ) -o $(AVR_DIR)/first.elf \
+	    -Wl,-Map=$(AVR_DIR)/first.map,--verbose -lm > $(AVR_DIR)/first.ld
+	python3 tools/link_order.py $(AVR_DIR)/first.map $(AVR_DIR)/first.elf $(AVR_DIR)/first.ld \
+	    $(AVR_DIR)/marg.ld
+	$(AVR_CC) $(AVR_LDFLAGS) -Wl,-T,$(AVR_DIR)/marg.ld $(AVR_OBJ) -o $@ -lm
 
 $(HEX): $(ELF)
 	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
