@@ -58,11 +58,17 @@ $(AVR_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
 # Two links: the first (in the compiler's order) tells tools/link_order.py every function's size
 # and every call and jump between them; the second places the functions in the order it finds,
 # where most calls and jumps reach their target in the 2-byte relative form (README "Size").
-$(ELF): $(AVR_OBJ) tools/link_order.py
+LINK_SEARCH := $(BUILD)/host/link_order_search
+
+$(LINK_SEARCH): tools/link_order_search.c
+	@mkdir -p $(dir $@)
+	gcc -std=c99 -O2 -Wall -Wextra -Werror $< -o $@ -lm
+
+$(ELF): $(AVR_OBJ) tools/link_order.py $(LINK_SEARCH)
 	$(AVR_CC) $(AVR_LDFLAGS) $(AVR_OBJ) -o $(AVR_DIR)/first.elf \
 	    -Wl,-Map=$(AVR_DIR)/first.map,--verbose -lm > $(AVR_DIR)/first.ld
-	python3 tools/link_order.py $(AVR_DIR)/first.map $(AVR_DIR)/first.elf $(AVR_DIR)/first.ld \
-	    $(AVR_DIR)/marg.ld
+	python3 tools/link_order.py --search $(LINK_SEARCH) $(AVR_DIR)/first.map \
+	    $(AVR_DIR)/first.elf $(AVR_DIR)/first.ld $(AVR_DIR)/marg.ld
 	$(AVR_CC) $(AVR_LDFLAGS) -Wl,-T,$(AVR_DIR)/marg.ld $(AVR_OBJ) -o $@ -lm
 
 $(HEX): $(ELF)

@@ -11,8 +11,8 @@ fewer bytes.
 
 How: a first link (with -ffunction-sections and a map) gives every function's input section,
 its size and, from the disassembly, every call and jump between sections with its offset. A
-deterministic local search (simulated annealing from the first link's order, fixed seed) then
-looks for an order with the fewest displacements out of reach, and this writes the linker's
+deterministic local search (simulated annealing from the first link's order, fixed seed, in
+tools/link_order_search.c for speed) then looks for an order with the fewest displacements out of reach, and this writes the linker's
 own default script (the first link's --verbose output) with that order inserted where the
 script places the code. A second link
 with it gives the image. Sections this does not list (a name that changed) still land
@@ -20,11 +20,10 @@ where the default script puts them: the order can only cost optimality, never co
 
 usage: link_order.py MAP ELF DEFAULT_SCRIPT OUT_SCRIPT
        (DEFAULT_SCRIPT: the script itself or the output of ld --verbose)
-       [--objdump PROG] [--iterations N]
+       [--objdump PROG] [--iterations N] [--search PROG]
+       (PROG of --search: tools/link_order_search.c built, which does the search)
 """
 import bisect
-import math
-import random
 import re
 import subprocess
 import sys
@@ -92,15 +91,15 @@ def branches(elf, objdump):
 
 def main(argv):
     args = argv[1:]
-    objdump = "avr-objdump"
-    iterations = 200000
-    while "--objdump" in args or "--iterations" in args:
-        i = args.index("--objdump") if "--objdump" in args else args.index("--iterations")
-        if args[i] == "--objdump":
-            objdump = args[i + 1]
-        else:
-            iterations = int(args[i + 1])
-        del args[i:i + 2]
+    opts = {"--objdump": "avr-objdump", "--iterations": "3000000",
+            "--search": "build/host/link_order_search"}
+    for k in list(opts):
+        if k in args:
+            i = args.index(k)
+            opts[k] = args[i + 1]
+            del args[i:i + 2]
+    objdump, search = opts["--objdump"], opts["--search"]
+    iterations = int(opts["--iterations"])
     if len(args) != 4:
         sys.stderr.write(__doc__.split("usage: ")[1])
         return 2
@@ -156,36 +155,20 @@ def main(argv):
     e_s = [gs if gs >= 0 else n for gs, _, _, _ in edges]
     e_t = [gt if gt >= 0 else n for _, _, gt, _ in edges]
     e_d = [to - so - 2 for _, so, _, to in edges]   # displacement = pos[t] - pos[s] + e_d
-    lo, hi = REACH_BACK, REACH_FWD
-
-    def cost(order):
-        pos = [0] * (n + 1)
-        a = base
-        for g in order:
-            pos[g] = a
-            a += size[g]
-        return sum(1 for s_, t_, d_ in zip(e_s, e_t, e_d)
-                   if not lo <= pos[t_] - pos[s_] + d_ <= hi)
-
-    order = list(range(n))
-    first = cur = cost(order)
-    best, best_order = cur, order[:]
-    rng = random.Random(20261213)
-    t0, t1 = 3.0, 0.05
-    for it in range(iterations):
-        temp = t0 * (t1 / t0) ** (it / iterations)
-        cand = order[:]
-        if rng.random() < 0.5:
-            i, j = rng.randrange(n), rng.randrange(n)
-            cand[i], cand[j] = cand[j], cand[i]
-        else:
-            g = cand.pop(rng.randrange(n))
-            cand.insert(rng.randrange(n), g)
-        c = cost(cand)
-        if c <= cur or rng.random() < math.exp((cur - c) / temp):
-            order, cur = cand, c
-            if c < best:
-                best, best_order = c, cand[:]
+    problem = ["%d %d %d %d" % (n, iterations, 20261213, base), " ".join(map(str, size[:n])),
+               str(len(edges))]
+    problem += ["%d %d %d" % e for e in zip(e_s, e_t, e_d)]
+    res = subprocess.run([search], input="\n".join(problem) + "\n", capture_output=True,
+                         text=True)
+    if res.returncode != 0:
+        sys.stderr.write(res.stderr)
+        return 1
+    out = res.stdout.split()
+    best_order = [int(x) for x in out[:n]]
+    first, best = int(out[n]), int(out[n + 1])
+    if sorted(best_order) != list(range(n)):
+        sys.stderr.write("link_order: the search returned no order of the sections\n")
+        return 1
 
     with open(base_script) as f:
         script = f.read()
