@@ -52,15 +52,24 @@ typedef struct {
     stream_t stream;
     uint8_t rate_hz;
     uint32_t next_record_ms;
-    bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     uint32_t last_ms;          /**< time of the last sample */
     uint8_t rx_ms;             /**< low 8 bits of last_ms when the last byte came in */
+    uint8_t cal_pending;       /**< APP_CAL_*: a sample (and a field) for the procedure */
+    uint8_t win_took;          /**< samples in the window that waits (>= APP_WINDOW) */
+    /** The data checks (app_on_sample, app_tick): when the accelerometer and gyro bytes last
+     *  changed, when the field last did, and the last reading at the end of its range (IMU)
+     *  or with the overflow flag (AK8963). Set at every sample: here, within reach of an
+     *  ldd/std, not at the end. */
+    uint32_t imu_changed_ms;
+    uint32_t mag_changed_ms;
+    uint32_t saturated_ms;
+    uint32_t overflow_ms;
+    /* from have_sample to the end of rec[]: what app_sensors_restarted() clears at once */
+    bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
     uint8_t win_n;
     bool win_mag;              /**< a new field sample came in this window */
     uint8_t win_ready;         /**< APP_WIN_*: a window waits for app_tick() */
-    uint8_t cal_pending;       /**< APP_CAL_*: a sample (and a field) for the procedure */
-    uint8_t win_took;          /**< samples in the window that waits (>= APP_WINDOW) */
     uint8_t corr_n;            /**< windows since the last correction */
     uint8_t corr_samples;      /**< ... and their samples */
     bool corr_mag;             /**< ... and a field sample came during them */
@@ -94,13 +103,6 @@ typedef struct {
     motioncal_rx_t mc;         /**< MotionCal calibration packet being received */
     line_reader_t line;
     fault_t fault;             /**< the devices in fault (the bus's are set by the firmware) */
-    /** The data checks (app_on_sample, app_tick): when the accelerometer and gyro bytes last
-     *  changed, when the field last did, and the last reading at the end of its range (IMU)
-     *  or with the overflow flag (AK8963). */
-    uint32_t imu_changed_ms;
-    uint32_t mag_changed_ms;
-    uint32_t saturated_ms;
-    uint32_t overflow_ms;
 } app_t;
 
 /**

@@ -12,12 +12,14 @@
 #define LINE_READER_MAX 63u
 
 typedef struct {
-    char buf[LINE_READER_MAX + 1u];
+    /* the bytes before the buffer: within the 0..63 displacement of an ldd/std from the
+     * struct's address (line_reader.c) */
     uint8_t len;
     bool too_long;   /**< the current line passed the limit: swallow until its end */
     bool after_cr;   /**< the previous byte was \r: a \n now ends nothing */
     bool untyped;    /**< the current line holds a byte no keyboard types (a control byte
                           other than TAB, CR and LF, or one above 0x7E), kept or not */
+    char buf[LINE_READER_MAX + 1u];
 } line_reader_t;
 
 typedef enum {

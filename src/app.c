@@ -8,6 +8,7 @@
 #include <string.h>
 #include "app.h"
 #include "cmd_parse.h"
+#include "fvm.h"
 #include "imu_units.h"
 #include "pgm.h"
 #include "profile.h"
@@ -132,17 +133,31 @@ void app_init(app_t *app, const mpu9250_t *dev, const nvm_if_t *nvm)
      * zeros are also all that line_reader_init() (empty line, no \r, not too long),
      * calp_init() (its own memset; CALP_IDLE is 0) and motioncal_init() (n = 0) would write:
      * they are not called. */
+    app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
     memset(app, 0, sizeof *app);
-    app->dev = dev;
-    app->mag_fitted = dev->has_mag;
-    app->nvm = nvm;
-    app->cal = status_of(cal_store_load(nvm, &app->calib), &app->calib);
-    app->stream = STREAM_ANGLES;
-    app->rate_hz = APP_RATE_DEFAULT_HZ;
+    a->dev = dev;
+    a->mag_fitted = dev->has_mag;
+    a->nvm = nvm;
+    a->cal = status_of(cal_store_load(nvm, &app->calib), &app->calib);
+    a->stream = STREAM_ANGLES;
+    a->rate_hz = APP_RATE_DEFAULT_HZ;
     fusion_init(&app->fus);
     gyro_constants(app);
     /* no reading at the end of a range, no overflow: both long ago */
-    app->saturated_ms = app->overflow_ms = (uint32_t)0u - 2u * APP_FAULT_HOLD_MS;
+    a->saturated_ms = a->overflow_ms = (uint32_t)0u - 2u * APP_FAULT_HOLD_MS;
+}
+
+/* A fault's verdict: it ends while its condition is off; while the condition is on, it is
+ * raised if alive (a data check: the other sensor's data shows that the board's is alive);
+ * neither: it stays as it is. */
+static NOINLINE void judge(app_t *app, fault_dev_t dev, fault_reason_t why, bool on, bool alive)
+{
+    if (!on) {
+        fault_end(&app->fault, dev, why);
+    } else if (alive) {
+        fault_raise(&app->fault, dev, why);
+    }
 }
 
 void app_sensors_restarted(app_t *app)
@@ -152,18 +167,15 @@ void app_sensors_restarted(app_t *app)
     const bool had_mag = a->mag_fitted;
     const bool mag = app->dev->has_mag;
     a->mag_fitted = mag;
-    if (mag) {
-        fault_end(&app->fault, FAULT_MAG, FAULT_NO_ANSWER);
-    } else if (had_mag) {
-        fault_raise(&app->fault, FAULT_MAG, FAULT_NO_ANSWER);
-    }
-    /* the windows, the prediction's sums and the record's, from the next sample on */
+    /* a magnetometer that answers again ends its fault; one that stopped answering has it */
+    judge(app, FAULT_MAG, FAULT_NO_ANSWER, !mag, had_mag);
+    /* the windows, the prediction's sums and the record's, from the next sample on: win[],
+     * and the flags, counts and sums from have_sample to the end of rec[] (app.h) */
     memset(app->win, 0, sizeof app->win);
-    a->win_n = a->pair_n = a->win_ready = a->corr_n = a->corr_samples = 0u;
-    a->win_mag = a->corr_mag = a->have_sample = a->have_mag = a->gyr_started = false;
-    rec_clear(app);
+    memset(&a->have_sample, 0,
+           offsetof(app_t, rec) + sizeof app->rec - offsetof(app_t, have_sample));
     fusion_reset(&app->fus);
-    app->imu_changed_ms = app->mag_changed_ms = a->last_ms;
+    a->imu_changed_ms = a->mag_changed_ms = a->last_ms;
 }
 
 static void key_P(const char *key_P, const char *value_P)
@@ -191,12 +203,12 @@ void app_report_boot(const app_t *app, const char *reset_P)
     term_eol();
 }
 
-/* three lines; the second is the stream usage (the same words as its bad-argument message) */
+/* three lines; the second is the stream usage (the same words as its bad-argument message):
+ * the line ends around it are in the two texts */
 static void cmd_help(void)
 {
-    line_P(PSTR("# help info rate decl gyro reset"));
-    line2_P(PSTR("# "), STREAM_USAGE);
-    line_P(PSTR("# cal gyro|accel|mag|all|abort|show|clear"));
+    term_puts_P(PSTR("# help info rate decl gyro reset\r\n# "));
+    line2_P(STREAM_USAGE, PSTR("\r\n# cal gyro|accel|mag|all|abort|show|clear"));
 }
 
 static void cmd_info(const app_t *app)
@@ -427,9 +439,11 @@ static bool cmd_cal(app_t *app, uint8_t argc, char **argv)
     } else if (what == CAL_SHOW) {
         cmd_cal_show(app);
     } else if (what == CAL_CLEAR) {
+        /* the declination is a setting, not a calibration: the one in force (in the copy)
+         * stays */
+        const float decl_deg = next->decl_deg;
         calib_identity(next);
-        /* the declination is a setting, not a calibration: the one in force stays */
-        next->decl_deg = app->calib.decl_deg;
+        next->decl_deg = decl_deg;
         if (save(app, next, CAL_NONE)) {
             line_P(PSTR("= cal cleared"));
         }
@@ -568,16 +582,20 @@ static NOINLINE float seconds(uint8_t n)
 /* Gyro-only angles: the Euler-angle rates of eq. 11-12 integrated at 100 Hz from the mean body
  * rate of a window (the trigonometry at 1 kHz would take a third of the CPU). Near pitch +-90
  * the rates blow up: that is the failure of this estimate the paper shows. */
+/* The window's turn as half angles, per body axis h_i = (w_i * pi / 360) * dt (the products
+ * of the C expression, in its order); bank a: gyro_dps, bank b: h[0..2], dt */
+enum { GI_H = FVM_SPLIT, GI_DT = FVM_SPLIT + 3u };
+#define GI_AXIS(i) (i), FVM_K_HALF_RAD, FVM_MUL, GI_DT, FVM_MUL, FVM_ST(GI_H + (i))
+static const uint8_t P_GYRO_HALF[] PROGMEM = { GI_AXIS(0u), GI_AXIS(1u), GI_AXIS(2u), FVM_END };
+
 /* The gyro alone (paper eqs. 11-12, angle += rate dt), integrated as a rotation: the window's
  * mean rate turns a quaternion of its own, so the three angles stay consistent through any
  * motion and through pitch +-90 (per-axis sums of eq. 12 hold only for small angles). */
 static void gyro_integrate(app_t *app, float dt)
 {
-    float h[3];
-    const float *w = app->gyro_dps;
-    for (float *p = h; p < &h[3]; p++) {
-        *p = *w++ * (0.5f * 0.01745329252f) * dt;
-    }
+    float h[4];
+    h[3] = dt;
+    (void)fvm_run(P_GYRO_HALF, app->gyro_dps, h);
     quat_turn(app->gyr_q, h);
     if (!quat_normalise(app->gyr_q)) {
         app->gyr_started = false;   /* start again from the accelerometer and the compass */
@@ -625,9 +643,12 @@ static NOINLINE void motioncal_apply(app_t *app)
 
 void app_feed_byte(app_t *app, uint8_t byte)
 {
-    app->rx_ms = (uint8_t)app->last_ms;
+    app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
+    const uint32_t now_ms = a->last_ms;
+    a->rx_ms = (uint8_t)now_ms;
     int16_t held;
-    const motioncal_event_t ev = motioncal_feed(&app->mc, byte, app->last_ms, &held);
+    const motioncal_event_t ev = motioncal_feed(&app->mc, byte, now_ms, &held);
     if (held >= 0) {
         feed_line(app, (uint8_t)held);
     }
@@ -683,15 +704,17 @@ static NOINLINE void calibrate(app_t *app, bool mag_ok, uint32_t now_ms)
  * window simply grows (up to APP_WINDOW_MAX samples): no sample is dropped and nothing waits. */
 static void window_take(app_t *app)
 {
-    const mpu9250_t *dev = app->dev;
-    const uint8_t n = app->win_n;
+    app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
+    OPAQUE(a);
+    const mpu9250_t *dev = a->dev;
+    const uint8_t n = a->win_n;
     imu_accel_mean_mps2(app->win, n, dev->cfg.accel_fs, app->accel_mps2);
     imu_gyro_mean_dps(&app->win[3], n, dev->cfg.gyro_fs, app->gyro_dps);
     memset(app->win, 0, 6u * sizeof app->win[0]);   /* not the prediction's sums */
-    app->win_took = n;
-    app->win_n = 0u;
-    app->win_ready = (uint8_t)(APP_WIN_READY | (app->win_mag ? APP_WIN_MAG : 0u));
-    app->win_mag = false;
+    a->win_took = n;
+    a->win_n = 0u;
+    a->win_ready = (uint8_t)(APP_WIN_READY | (a->win_mag * APP_WIN_MAG));   /* (bool: 0 or 1) */
+    a->win_mag = false;
 }
 
 typedef char accel_gyro_layout_check[(offsetof(app_t, gyro_dps) ==
@@ -778,40 +801,35 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     /* the data checks' times (app_tick() judges them): at the sample that ends a window, its
      * bytes of accel, temp and gyro against the sample before (noise changes them at every
      * sample; once a window is enough to see that they stopped); at every sample, any reading
-     * at the end of its range; the field's flags */
+     * at the end of its range (with the sums below); the field's flags */
     if (a->win_n + 1u >= APP_WINDOW &&
         memcmp(raw->accel, app->raw.accel, RAW_IMU_BYTES) != 0) {
-        app->imu_changed_ms = now_ms;
-    }
-    const int16_t *v = raw->accel;
-    for (uint8_t n = 0u; n < 6u; n++) {
-        if (n == 3u) {
-            v = raw->gyro;
-        }
-        if (*v == INT16_MAX || *v == INT16_MIN) {
-            app->saturated_ms = now_ms;
-        }
-        v++;
+        a->imu_changed_ms = now_ms;
     }
     if (raw->mag_new) {
-        app->mag_changed_ms = now_ms;
+        a->mag_changed_ms = now_ms;
     }
     if (raw->mag_overflow) {
-        app->overflow_ms = now_ms;
+        a->overflow_ms = now_ms;
     }
     app->raw = *raw;
     a->last_ms = now_ms;
     /* every sample: the window sums and the prediction's gyro sums; every APP_PREDICT_N
      * samples: the prediction */
     {
-        /* win[0..2] += accel, win[3..5] and win[6..8] += gyro: one walk over the nine sums */
+        /* win[0..2] += accel, win[3..5] and win[6..8] += gyro: one walk over the nine sums,
+         * and over the readings at the end of their range (the gyro's twice: the same) */
         int32_t *w = app->win;
         const int16_t *src = raw->accel;
         for (uint8_t n = 0u; n < 9u; n++) {
             if (n == 3u || n == 6u) {
                 src = raw->gyro;
             }
-            *w++ += *src++;
+            const int16_t x = *src++;
+            if (x == INT16_MAX || x == INT16_MIN) {
+                a->saturated_ms = now_ms;
+            }
+            *w++ += x;
         }
     }
     if (++a->pair_n >= APP_PREDICT_N) {
@@ -950,8 +968,15 @@ NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
     const app_t *a = app;   /* the bytes through a, the calls with app: see app_tick() */
     OPAQUE(a);
     const bool mag = a->mag_fitted;
-    uint8_t fl = (a->stream != STREAM_OFF) ? COMPASS_STREAM : 0u;
-    const uint8_t all = CALIB_HAS_GYRO | CALIB_HAS_ACCEL | (mag ? CALIB_HAS_MAG : 0u);
+    uint8_t fl = COMPASS_NO_MAG;
+    uint8_t all = CALIB_HAS_GYRO | CALIB_HAS_ACCEL;
+    if (mag) {
+        fl = 0u;
+        all |= CALIB_HAS_MAG;
+    }
+    if (a->stream != STREAM_OFF) {
+        fl |= COMPASS_STREAM;
+    }
     if (a->cal == CAL_LOADED && (app->calib.flags & all) == all) {
         fl |= COMPASS_CAL;
     }
@@ -959,9 +984,6 @@ NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
     view->fault_P = fault_P;
     if (fault_P != 0) {
         fl |= COMPASS_FAULT;
-    }
-    if (!mag) {
-        fl |= COMPASS_NO_MAG;
     }
     view->flags = fl;
     /* before the first window: level, heading unknown */
@@ -1003,15 +1025,24 @@ static NOINLINE void record_angles(const app_t *app, bool sensors)
     term_eol();
 }
 
-/* A data check's verdict: raise the fault, or end it (neither: it stays as it is). */
-static NOINLINE void judge(app_t *app, fault_dev_t dev, fault_reason_t why, bool raise,
-                           bool end)
+typedef char data_times_layout_check[(offsetof(app_t, mag_changed_ms) ==
+                                      offsetof(app_t, imu_changed_ms) + sizeof(uint32_t) &&
+                                      offsetof(app_t, saturated_ms) ==
+                                      offsetof(app_t, imu_changed_ms) + 2u * sizeof(uint32_t) &&
+                                      offsetof(app_t, overflow_ms) ==
+                                      offsetof(app_t, imu_changed_ms) + 3u * sizeof(uint32_t)) ?
+                                     1 : -1];
+/* device d's faults: FAULT_IMU + d; held FAULT_SATURATED + d, stuck FAULT_STUCK - d */
+typedef char data_faults_order_check[(FAULT_MAG == FAULT_IMU + 1 &&
+                                      FAULT_OVERFLOW == FAULT_SATURATED + 1 &&
+                                      FAULT_STOPPED == FAULT_STUCK - 1) ? 1 : -1];
+
+/* The time from *t to now (app->last_ms), ms, at most 0xFFFF: every limit it is compared with
+ * is below that, so 16 bits decide as the full 32 would. */
+static NOINLINE uint16_t quiet_ms(const app_t *app, const uint32_t *t)
 {
-    if (raise) {
-        fault_raise(&app->fault, dev, why);
-    } else if (end) {
-        fault_end(&app->fault, dev, why);
-    }
+    const uint32_t d = app->last_ms - *t;
+    return (d > 0xFFFFu) ? 0xFFFFu : (uint16_t)d;
 }
 
 /*
@@ -1021,21 +1052,23 @@ static NOINLINE void judge(app_t *app, fault_dev_t dev, fault_reason_t why, bool
  * moves their last bits at every sample), but a noise-free sensor at rest is also steady: a
  * sensor counts as stuck only while the other one shows that the board's data is alive. So a
  * steady accelerometer and gyro are the IMU's fault while the field keeps changing, and a
- * steady field is the magnetometer's while the accelerometer and gyro keep changing.
+ * steady field is the magnetometer's while the accelerometer and gyro keep changing. One
+ * device d at a time (0: the IMU, 1: the magnetometer), the IMU first: its held fault
+ * (saturated, overflow), then its stuck one (stuck, stopped).
  */
-static NOINLINE void data_checks(app_t *app, uint32_t now)
+static NOINLINE void data_checks(app_t *app)
 {
-    const uint32_t imu_quiet = now - app->imu_changed_ms;
-    const uint32_t mag_quiet = now - app->mag_changed_ms;
-    const bool sat = now - app->saturated_ms < APP_FAULT_HOLD_MS;
-    judge(app, FAULT_IMU, FAULT_SATURATED, sat, !sat);
-    judge(app, FAULT_IMU, FAULT_STUCK, imu_quiet >= APP_STUCK_MS && mag_quiet < APP_ALIVE_MS,
-          imu_quiet < APP_STUCK_MS);
-    if (app->mag_fitted) {
-        const bool ovf = now - app->overflow_ms < APP_FAULT_HOLD_MS;
-        judge(app, FAULT_MAG, FAULT_OVERFLOW, ovf, !ovf);
-        judge(app, FAULT_MAG, FAULT_STOPPED,
-              mag_quiet >= APP_STUCK_MS && imu_quiet < APP_ALIVE_MS, mag_quiet < APP_STUCK_MS);
+    const uint32_t *t = &app->imu_changed_ms;   /* imu, mag changed; saturated; overflow */
+    const uint32_t *other = t + 1;
+    uint8_t devices = app->mag_fitted ? 2u : 1u;
+    OPAQUE(devices);   /* a loop (gcc would unroll its at most two rounds) */
+    for (uint8_t d = 0u; d < devices; d++) {
+        const fault_dev_t dev = (fault_dev_t)(FAULT_IMU + d);
+        judge(app, dev, (fault_reason_t)(FAULT_SATURATED + d),
+              quiet_ms(app, t + 2) < APP_FAULT_HOLD_MS, true);
+        judge(app, dev, (fault_reason_t)(FAULT_STUCK - d), quiet_ms(app, t) >= APP_STUCK_MS,
+              quiet_ms(app, other) < APP_ALIVE_MS);
+        other = t++;
     }
 }
 
@@ -1063,7 +1096,7 @@ void app_tick(app_t *app, uint32_t now_ms)
     if (a->win_ready != 0u) {
         PROFILE_MARK(PROFILE_WINDOW);
         window_done(app);
-        data_checks(app, now_ms);   /* with the windows: while samples come */
+        data_checks(app);   /* with the windows: while samples come (now: last_ms) */
         PROFILE_MARK(PROFILE_WINDOW | PROFILE_END);
     }
     if (motioncal_poll(&app->mc, now_ms) == MOTIONCAL_BAD) {
@@ -1115,18 +1148,12 @@ void app_tick(app_t *app, uint32_t now_ms)
         last++;
     }
     PROFILE_MARK(PROFILE_RECORD);
-    switch (a->stream) {
-    case STREAM_ANGLES:
-    case STREAM_SENSORS:
-        record_angles(app, a->stream == STREAM_SENSORS);
-        break;
-    case STREAM_CAL:
-    case STREAM_RAW:
-    case STREAM_MOTIONCAL:
-        record_nine(app, a->stream);
-        break;
-    default:
-        break;
+    /* (not STREAM_OFF here) */
+    const stream_t stream = a->stream;
+    if (stream <= STREAM_SENSORS) {
+        record_angles(app, stream == STREAM_SENSORS);
+    } else {
+        record_nine(app, stream);
     }
     PROFILE_MARK(PROFILE_RECORD | PROFILE_END);
     rec_clear(app);

@@ -4,6 +4,14 @@
  */
 #include "line_reader.h"
 
+/* A pointer gcc may not take for a known address: with -flto it otherwise binds the firmware's
+ * one reader and every field access becomes a 4-byte lds/sts instead of a 2-byte ldd/std. */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
+
 void line_reader_init(line_reader_t *lr)
 {
     lr->len = 0u;
@@ -15,6 +23,7 @@ void line_reader_init(line_reader_t *lr)
 
 line_event_t line_reader_feed(line_reader_t *lr, uint8_t byte)
 {
+    OPAQUE(lr);
     const bool was_cr = lr->after_cr;
     lr->after_cr = (byte == '\r');
     if (byte == '\r' || byte == '\n') {
