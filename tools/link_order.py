@@ -11,8 +11,8 @@ fewer bytes.
 
 How: a first link (with -ffunction-sections and a map) gives every function's input section,
 its size and, from the disassembly, every call and jump between sections with its offset. A
-deterministic local search (simulated annealing from the first link's order, fixed seed, in
-tools/link_order_search.c for speed) then looks for an order with the fewest displacements out of reach, and this writes the linker's
+deterministic local search (simulated annealing from the first link's order in
+tools/link_order_search.c, four runs with fixed seeds, the best kept) then looks for an order with the fewest displacements out of reach, and this writes the linker's
 own default script (the first link's --verbose output) with that order inserted where the
 script places the code. A second link
 with it gives the image. Sections this does not list (a name that changed) still land
@@ -30,6 +30,8 @@ import sys
 
 REACH_BACK = -4096   # rcall/rjmp: PC + 1 + k words, k in -2048..2047, from the next word
 REACH_FWD = 4094
+
+SEEDS = (20261213, 1, 2, 3)
 
 # Input sections the default script places itself, before or after the code.
 FIXED = re.compile(r"^\.(vectors|progmem|trampolines|jumptables|lowtext|ctors|dtors|init\d|fini\d)")
@@ -155,17 +157,26 @@ def main(argv):
     e_s = [gs if gs >= 0 else n for gs, _, _, _ in edges]
     e_t = [gt if gt >= 0 else n for _, _, gt, _ in edges]
     e_d = [to - so - 2 for _, so, _, to in edges]   # displacement = pos[t] - pos[s] + e_d
-    problem = ["%d %d %d %d" % (n, iterations, 20261213, base), " ".join(map(str, size[:n])),
-               str(len(edges))]
-    problem += ["%d %d %d" % e for e in zip(e_s, e_t, e_d)]
-    res = subprocess.run([search], input="\n".join(problem) + "\n", capture_output=True,
-                         text=True)
-    if res.returncode != 0:
-        sys.stderr.write(res.stderr)
-        return 1
-    out = res.stdout.split()
-    best_order = [int(x) for x in out[:n]]
-    first, best = int(out[n]), int(out[n + 1])
+    # a few independent searches (seeds), run at once; the best order wins (the first on a tie)
+    runs = []
+    for seed in SEEDS:
+        problem = ["%d %d %d %d" % (n, iterations, seed, base), " ".join(map(str, size[:n])),
+                   str(len(edges))]
+        problem += ["%d %d %d" % e for e in zip(e_s, e_t, e_d)]
+        proc = subprocess.Popen([search], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        proc.stdin.write("\n".join(problem) + "\n")
+        proc.stdin.close()
+        runs.append(proc)
+    best = None
+    for proc in runs:
+        out, err = proc.stdout.read().split(), proc.stderr.read()
+        if proc.wait() != 0:
+            sys.stderr.write(err)
+            return 1
+        if best is None or int(out[n + 1]) < best:
+            best_order = [int(x) for x in out[:n]]
+            first, best = int(out[n]), int(out[n + 1])
     if sorted(best_order) != list(range(n)):
         sys.stderr.write("link_order: the search returned no order of the sections\n")
         return 1
