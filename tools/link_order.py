@@ -12,11 +12,12 @@ fewer bytes.
 How: a first link (with -ffunction-sections and a map) gives every function's input section,
 its size and, from the disassembly, every call and jump between sections with its offset. A
 deterministic local search (simulated annealing from the first link's order in
-tools/link_order_search.c, four runs with fixed seeds, the best kept) then looks for an order with the fewest displacements out of reach, and this writes the linker's
-own default script (the first link's --verbose output) with that order inserted where the
-script places the code. A second link
-with it gives the image. Sections this does not list (a name that changed) still land
-where the default script puts them: the order can only cost optimality, never correctness.
+tools/link_order_search.c, four runs with fixed seeds, the best kept) then looks for an order
+with the fewest displacements out of reach, and this writes the linker's own default script
+(the first link's --verbose output) with that order inserted where the script places the
+code. A second link with it gives the image. Sections this does not list (a name that
+changed) still land where the default script puts them: the order can only cost optimality,
+never correctness.
 
 usage: link_order.py MAP ELF DEFAULT_SCRIPT OUT_SCRIPT
        (DEFAULT_SCRIPT: the script itself or the output of ld --verbose)
