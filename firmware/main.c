@@ -52,6 +52,21 @@ static mpu9250_t imu;
 static app_t app;
 static display_t display;
 
+/* The fault events of this file as one byte: the device in bits 4-6, the reason in bits 0-3,
+ * bit 7 to end it. One call with one argument instead of three at each of their places. */
+#define EV(dev, reason) ((uint8_t)(((uint8_t)(dev) << 4) | (uint8_t)(reason)))
+#define EV_END 0x80u
+static NOINLINE void fault_event(uint8_t ev)
+{
+    const fault_dev_t dev = (fault_dev_t)((ev >> 4) & 7u);
+    const fault_reason_t reason = (fault_reason_t)(ev & 15u);
+    if ((ev & EV_END) != 0u) {
+        fault_end(&app.fault, dev, reason);
+    } else {
+        fault_raise(&app.fault, dev, reason);
+    }
+}
+
 static bool between_pages(void);
 static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
                                  uint8_t *rdata, uint8_t rlen);
@@ -168,10 +183,10 @@ static void reader_done(reader_t *r, uint32_t now)
          * does not (recover() sets it up again). */
         if (n >= READ_SAMPLES * MPU9250_FIFO_SAMPLE) {
             r->samples_ms = (uint16_t)now;
-            fault_end(&app.fault, FAULT_IMU, FAULT_STOPPED);
+            fault_event(EV(FAULT_IMU, FAULT_STOPPED) | EV_END);
         } else if ((int16_t)(uint16_t)((uint16_t)now - r->samples_ms) >
                    (int16_t)BOARD_STOPPED_MS) {
-            fault_raise(&app.fault, FAULT_IMU, FAULT_STOPPED);
+            fault_event(EV(FAULT_IMU, FAULT_STOPPED));
         }
         /* n / 12 and n % 12 come from one division; with n % 12 = 0, n > 500 is n / 12 > 41 */
         const uint16_t samples = n / MPU9250_FIFO_SAMPLE;
@@ -218,12 +233,12 @@ static void reader_done(reader_t *r, uint32_t now)
 static void bus_failed(reader_t *r, status_t st)
 {
     if (st != STATUS_NACK && twi_recover() != STATUS_OK) {
-        fault_raise(&app.fault, FAULT_I2C, FAULT_SDA_LOW);
+        fault_event(EV(FAULT_I2C, FAULT_SDA_LOW));
         app_sensors_restarted(&app);
         return;
     }
     if (r != 0 && ++r->fails >= BOARD_IMU_FAILS && imu.imu != IMU_NONE) {
-        fault_raise(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
+        fault_event(EV(FAULT_IMU, FAULT_NO_ANSWER));
         app_sensors_restarted(&app);
     }
 }
@@ -235,7 +250,7 @@ static void bus_failed(reader_t *r, status_t st)
 static void restart_imu(reader_t *r)
 {
     if (mpu9250_init(&imu, &bus, &MPU9250_CONFIG_DEFAULT) == STATUS_OK) {
-        fault_end(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
+        fault_event(EV(FAULT_IMU, FAULT_NO_ANSWER) | EV_END);
     }
     app_sensors_restarted(&app);
     r->left = 0u;
@@ -247,8 +262,10 @@ static void restart_imu(reader_t *r)
  * answer. (One that makes no samples is still read: its counts tell when they come back.) */
 static bool in_fault(void)
 {
-    return imu.imu == IMU_NONE || fault_on(&app.fault, FAULT_I2C) ||
-           app.fault.reason[FAULT_IMU] == FAULT_NO_ANSWER;
+    if (imu.imu == IMU_NONE || fault_on(&app.fault, FAULT_I2C)) {
+        return true;
+    }
+    return app.fault.reason[FAULT_IMU] == FAULT_NO_ANSWER;
 }
 
 /* In fault (or with no IMU found yet), from the loop: every BOARD_PROBE_MS a bus clear while
@@ -266,9 +283,8 @@ static NOINLINE void recover(void)
     if ((int16_t)(uint16_t)(now - r->probe_ms) < 0) {
         return;
     }
-    r->probe_ms = (uint16_t)(now + BOARD_PROBE_MS);
+    r->probe_ms = (uint16_t)(now + (stopped ? BOARD_RESTART_MS : BOARD_PROBE_MS));
     if (stopped) {
-        r->probe_ms = (uint16_t)(now + BOARD_RESTART_MS);
         restart_imu(r);
         return;
     }
@@ -276,7 +292,7 @@ static NOINLINE void recover(void)
         if (twi_recover() != STATUS_OK) {
             return;
         }
-        fault_end(&app.fault, FAULT_I2C, FAULT_SDA_LOW);
+        fault_event(EV(FAULT_I2C, FAULT_SDA_LOW) | EV_END);
         if (imu.imu != IMU_NONE && !fault_on(&app.fault, FAULT_IMU)) {
             r->samples_ms = now;   /* a full FIFO is emptied by the count's check */
             return;
@@ -387,6 +403,7 @@ static void serve_sensor_until_idle(void)
 static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, uint8_t wlen,
                                  uint8_t *rdata, uint8_t rlen)
 {
+    SAVE_RUN("r15");
     (void)ctx;
     serve_sensor_until_idle();
     status_t st = STATUS_BUS;   /* nothing goes out while SDA is held low */
@@ -399,7 +416,7 @@ static status_t display_transfer(void *ctx, uint8_t addr, const uint8_t *wdata, 
         if (st == STATUS_NACK) {
             /* (not while display_probe() looks for one that is missing) */
             if (display.present) {
-                fault_raise(&app.fault, FAULT_OLED, FAULT_NO_ANSWER);
+                fault_event(EV(FAULT_OLED, FAULT_NO_ANSWER));
             }
         } else if (st != STATUS_OK) {
             bus_failed(0, st);
@@ -442,7 +459,7 @@ static NOINLINE void setup(void)
     if (dev->imu == IMU_NONE) {
         say_P(PSTR("# no IMU at 0x68: check SDA A4, SCL A5, power"));
         /* looked for again every BOARD_PROBE_MS: one plugged in later is set up */
-        fault_raise(&app.fault, FAULT_IMU, FAULT_NO_ANSWER);
+        fault_event(EV(FAULT_IMU, FAULT_NO_ANSWER));
     } else if (!dev->has_mag) {
         say_P(PSTR("# no magnetometer: no heading"));
     }
@@ -524,13 +541,14 @@ static void idle(void)
 static NOINLINE void probe_display(screen_t *sc)
 {
     if (!fault_on(&app.fault, FAULT_I2C) && display_probe(&display)) {
-        fault_end(&app.fault, FAULT_OLED, FAULT_NO_ANSWER);
+        fault_event(EV(FAULT_OLED, FAULT_NO_ANSWER) | EV_END);
         sc->shown = 0xFFFFu;
     }
 }
 
 static NOINLINE void loop_once(void)
 {
+    SAVE_RUN("r12", "r13");
     {
         screen_t *sc = &screen;
         OPAQUE(sc);

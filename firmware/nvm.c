@@ -26,13 +26,9 @@
  */
 static NOINLINE void nvm_walk(bool update, uint16_t addr, uint8_t *buf, uint16_t len)
 {
-    /* the bytes from addr on that lie inside the EEPROM */
-    uint16_t room = (addr < NVM_SIZE) ? (uint16_t)(NVM_SIZE - addr) : 0u;
-
     for (; len != 0u; len--, addr++, buf++) {
         uint8_t value = NVM_ERASED;
-        if (room != 0u) {
-            room--;
+        if (addr < NVM_SIZE) {   /* (addr + len never wraps: callers stay below 64 KB) */
             /* the steps of avr-libc's eeprom_read_byte and eeprom_write_byte, inline: one
              * address set-up for the read and the write (the library's copies cost more flash
              * than these few instructions) */

@@ -82,5 +82,9 @@ void timebase_delay_ms(uint16_t ms)
 
 ISR(TIMER0_COMPA_vect)
 {
-    s_ms++;
+    /* through a pointer gcc may not take for the known address: ld/st through Z, 2 bytes
+     * each, instead of lds/sts with the address, 4 */
+    volatile uint32_t *ms = &s_ms;
+    __asm__("" : "+z"(ms));
+    (*ms)++;
 }

@@ -11,8 +11,6 @@
  * Interrupt-driven rather than polled because simavr 1.6 never clears TWINT when 1 is written to
  * it (SIMAVR.md, TWI bug 1), while each new status still raises a fresh interrupt.
  */
-#include <stddef.h>
-
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <util/atomic.h>
@@ -95,10 +93,6 @@ typedef struct {
 
 static volatile twi_state_t s_twi;
 
-/* twi_wait() walks wlen and rlen as a pair. */
-typedef char twi_lens_adjacent[(offsetof(twi_state_t, rlen) == offsetof(twi_state_t, wlen) + 1u)
-                               ? 1 : -1];
-
 /* The state through a pointer gcc cannot fold back into the address: fields are then reached
  * with a displacement (2 bytes) instead of a 16-bit address (4 bytes). */
 #define TWI_STATE_PTR(t)                                      \
@@ -149,10 +143,8 @@ static NOINLINE status_t twi_abort(status_t result)
 status_t twi_start(uint8_t addr, const uint8_t *wdata, uint8_t wlen, uint8_t *rdata,
                    uint8_t rlen)
 {
-    if (((wlen == 0u) && (rlen == 0u)) || (addr > 0x7Fu) ||
-        ((wlen != 0u) && (wdata == 0)) || ((rlen != 0u) && (rdata == 0))) {
-        return STATUS_ARG;
-    }
+    /* (no argument checks: every caller passes a 7-bit address and at least one length, with
+     * its buffer) */
     volatile twi_state_t *t;
     TWI_STATE_PTR(t);
     if (t->phase != TWI_PH_IDLE) {
@@ -197,14 +189,9 @@ status_t twi_wait(void)
     /* A cycle-counted loop rather than timebase_us(): it ends even with Timer0 stopped or
      * interrupts off. Interrupts can only make each step longer, never shorten the bound. */
     /* (bytes * TWI_WAIT_US_PER_BYTE + TWI_WAIT_MARGIN_US) / TWI_WAIT_STEP_US, both terms even;
-     * the bytes of each direction that has any, and its address byte (SLA+W, SLA+R) */
-    uint16_t bytes = 0u;
-    for (const volatile uint8_t *len = &s_twi.wlen; len <= &s_twi.rlen; len++) {
-        const uint8_t n = *len;
-        if (n != 0u) {
-            bytes = (uint16_t)(bytes + n + 1u);
-        }
-    }
+     * the bytes of both directions and two address bytes (SLA+W, SLA+R: a transfer in one
+     * direction has only one, and its bound one byte time more) */
+    const uint16_t bytes = (uint16_t)((uint16_t)s_twi.wlen + s_twi.rlen + 2u);
     uint16_t steps = (uint16_t)(TWI_WAIT_MARGIN_US / TWI_WAIT_STEP_US +
                                 bytes * (TWI_WAIT_US_PER_BYTE / TWI_WAIT_STEP_US));
 

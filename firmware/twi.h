@@ -18,9 +18,10 @@ void twi_init(void);
 
 /**
  * @brief Start a transfer in the background.
- * @return STATUS_OK when started, STATUS_BUSY if one is running, STATUS_ARG on wlen = rlen = 0
- *         (or an address above 0x7F, or a null buffer with a length), STATUS_BUS when the
- *         previous STOP did not complete within 100 us (a slave holding SCL; the TWI is reset).
+ * @param addr 7-bit address; wlen + rlen > 0, and a buffer for each length that is not 0
+ *        (not checked: the callers' transfers are fixed)
+ * @return STATUS_OK when started, STATUS_BUSY if one is running, STATUS_BUS when the previous
+ *         STOP did not complete within 100 us (a slave holding SCL; the TWI is reset).
  */
 status_t twi_start(uint8_t addr, const uint8_t *wdata, uint8_t wlen, uint8_t *rdata,
                    uint8_t rlen) WARN_UNUSED;

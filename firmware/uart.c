@@ -30,8 +30,8 @@
 #error "UART_TX_SIZE must be a power of two <= 128"
 #endif
 
-/* One character is 10 bits = 85 us at 117,647 baud. A wait for a free slot or for UDRE0 is
- * bounded by a generous 2 ms (about 23 characters) so a stopped transmitter cannot hang us. */
+/* One character is 10 bits = 85 us at 117,647 baud. A wait for a free slot is bounded by a
+ * generous 2 ms (about 23 characters) so a stopped transmitter cannot hang us. */
 #define UART_WAIT_LIMIT_US 2000u
 
 static volatile uint8_t s_rx_buf[UART_RX_SIZE];
@@ -73,45 +73,26 @@ bool uart_rx_pending(void)
 }
 
 /*
- * One bounded wait for both cases. With interrupts on, the UDRE ISR frees a slot every 85 us;
- * with them off it cannot run, so the ring is moved out here by polling UDRE0, in order, then
- * @p c (UDRIE0 is cleared once the ring is empty, before the wait for the last byte). The bound
- * (per byte moved out) only matters if the transmitter has stopped: then the byte is dropped
- * rather than the caller hung.
+ * The UDRE ISR frees a slot every 85 us, so a full ring is waited for, bounded (per byte): the
+ * bound only matters if the transmitter has stopped, and then the byte is dropped rather than
+ * the caller hung. The firmware prints with interrupts on only (never from an interrupt or a
+ * critical section): with them off the ring would not drain, and a byte that finds it full is
+ * dropped after the bound; one that finds room is queued and leaves once they are on again.
  */
 void uart_putc(char c)
 {
-    const bool polled = (SREG & _BV(SREG_I)) == 0u;
     uint16_t us = UART_WAIT_LIMIT_US;
     for (;;) {
         const uint8_t head = s_tx_head;
-        const uint8_t tail = s_tx_tail;
-        if (!polled) {
-            if ((uint8_t)(head - tail) < UART_TX_SIZE) {
-                s_tx_buf[head & UART_TX_MASK] = (uint8_t)c;
-                /* UCSR0B is outside the sbi/cbi range: its read-modify-write must not
-                 * interleave with the ISR clearing UDRIE0. */
-                ATOMIC_BLOCK(ATOMIC_FORCEON) {
-                    s_tx_head = (uint8_t)(head + 1u);
-                    UCSR0B |= _BV(UDRIE0);
-                }
-                return;
+        if ((uint8_t)(head - s_tx_tail) < UART_TX_SIZE) {
+            s_tx_buf[head & UART_TX_MASK] = (uint8_t)c;
+            /* UCSR0B is outside the sbi/cbi range: its read-modify-write must not interleave
+             * with the ISR clearing UDRIE0. */
+            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+                s_tx_head = (uint8_t)(head + 1u);
+                UCSR0B |= _BV(UDRIE0);
             }
-        } else {
-            const bool empty = (tail == head);
-            if (empty) {
-                UCSR0B &= (uint8_t)~_BV(UDRIE0);
-            }
-            if ((UCSR0A & _BV(UDRE0)) != 0u) {
-                if (empty) {
-                    UDR0 = (uint8_t)c;
-                    return;
-                }
-                UDR0 = s_tx_buf[tail & UART_TX_MASK];
-                s_tx_tail = (uint8_t)(tail + 1u);
-                us = UART_WAIT_LIMIT_US;
-                continue;
-            }
+            return;
         }
         if (us == 0u) {
             return;

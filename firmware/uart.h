@@ -18,7 +18,8 @@ void uart_init(void);
 /** @brief Next received byte, or -1 when none is waiting. */
 int16_t uart_getc(void);
 
-/** @brief Queue one byte; waits (bounded by the time to drain one byte) while the ring is full. */
+/** @brief Queue one byte; waits (bounded: 2 ms) while the ring is full. With interrupts on only:
+ *  the ring drains by the UDRE interrupt. */
 void uart_putc(char c);
 
 /** @brief Queue a RAM string. */

@@ -31,4 +31,16 @@ typedef int8_t status_t;
 #define NOINLINE
 #endif
 
+/* avr-gcc 5 (-mcall-prologues) saves and restores a function's call-saved registers with the
+ * shared __prologue_saves__ / __epilogue_restores__ only when the registers it uses form one
+ * run that ends at r29; a function that leaves a gap in the run pushes and pops each of them
+ * in line instead, 4 bytes of code a register. SAVE_RUN("r15") in the function's body marks
+ * the gap as used (no code; the register is then saved as well), so that the function takes
+ * the shared sequences. Where it pays depends on gcc's register choice: measured per use. */
+#if defined(__AVR__) && defined(__GNUC__)
+#define SAVE_RUN(...) __asm__ volatile("" ::: __VA_ARGS__)
+#else
+#define SAVE_RUN(...) ((void)0)
+#endif
+
 #endif /* STATUS_H */

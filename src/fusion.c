@@ -201,21 +201,18 @@ static const uint8_t P_ACC_ERR[] PROGMEM = {
     FVM_K_0, DOT(AX, AY, AZ, HX, HY, HZ), FVM_GT, DOT(EAX, EAY, EAZ, EAX, EAY, EAZ), TILT2,
     FVM_GT, FVM_END
 };
-/* measured east T = hd x m; |T|^2 into S0 */
+/* measured east T = hd x m; the measured field's vertical (2 hd . m) into MX (m is not
+ * needed after this, nor hd), |T|^2 into HX and S0 */
 static const uint8_t P_MAG_EAST[] PROGMEM = {
-    CROSS(HX, HY, HZ, MX, MY, MZ, T0, T1, T2), DOT(T0, T1, T2, T0, T1, T2), FVM_ST(S0), FVM_END
+    CROSS(HX, HY, HZ, MX, MY, MZ, T0, T1, T2), DOT(HX, HY, HZ, MX, MY, MZ), FVM_K_2, FVM_MUL,
+    FVM_ST(MX), DOT(T0, T1, T2, T0, T1, T2), FVM_DUP, FVM_ST(HX), FVM_ST(S0), FVM_END
 };
-/* the measured field's vertical (2 hd . m) into MX and horizontal (2 |T|^2 S0 = 2 |T|) into
- * MY; m is not needed after this */
-static const uint8_t P_MAG_REF[] PROGMEM = {
-    DOT(HX, HY, HZ, MX, MY, MZ), FVM_K_2, FVM_MUL,
-    T0, T0, FVM_MUL, T1, T1, FVM_MUL, FVM_ADD, T2, T2, FVM_MUL, FVM_ADD, S0, FVM_MUL,
-    FVM_K_2, FVM_MUL, FVM_ST(MY), FVM_ST(MX), FVM_END
-};
-/* learned += k (measured - learned), k = min(4 MZ, 1) (MZ is dt while the reference is
- * learned, 0 after, 1 for the first one: a low-pass of MAG_REF_TAU_S = 1/4 s); then MX, MY =
- * measured - learned, and the flags say which of them exceeds mag_reject_ut */
+/* the measured field's horizontal (2 |T|^2 S0 = 2 |T|: S0 = 1/|T| now) into MY; learned += k
+ * (measured - learned), k = min(4 MZ, 1) (MZ is dt while the reference is learned, 0 after, 1
+ * for the first one: a low-pass of MAG_REF_TAU_S = 1/4 s); then MX, MY = measured - learned,
+ * and the flags say which of them exceeds mag_reject_ut */
 static const uint8_t P_MAG_LEARN[] PROGMEM = {
+    HX, S0, FVM_MUL, FVM_K_2, FVM_MUL, FVM_ST(MY),
     MZ, FVM_K_2, FVM_K_2, FVM_MUL, FVM_MUL, FVM_K_1, FVM_MIN, FVM_ST(MZ),
     REFV, MX, REFV, FVM_SUB, MZ, FVM_MUL, FVM_ADD, FVM_ST(REFV),
     REFH, MY, REFH, FVM_SUB, MZ, FVM_MUL, FVM_ADD, FVM_ST(REFH),
@@ -324,11 +321,14 @@ void quat_from_euler(float q[4], const float e_deg[3])
  */
 NOINLINE void quat_from_sample(float q[4], const float acc[3], const float *mag, float decl_deg)
 {
-    float e[3];
+    /* the angles straight into P_FROM_EULER's registers (no copy of them on this deep path:
+     * the filter's start runs below a compass page) */
+    float b[QFROM_N];
+    float *e = &b[QC0 - FVM_SPLIT];
     angles_accel_roll_pitch(acc, &e[0], &e[1]);
     e[2] = (mag != NULL) ?
         angles_wrap360(angles_mag_heading(mag, e[0], e[1]) + decl_deg) : 0.0f;
-    quat_from_euler(q, e);
+    (void)fvm_run(P_FROM_EULER, q, b);
 }
 
 static void init_from_sample(fusion_t *f, float *b, bool mag)
@@ -410,7 +410,9 @@ static NOINLINE uint8_t gate(fusion_t *f, uint8_t bad, float *g, float *hold, ui
  * the rounding is the same). The components below n have already been overwritten: they are
  * read from o, where each is saved when the walk passes it; those above n from q. The table
  * gives for each product 4 j in bits 2-3, bit 0 when it is subtracted, bit 1 when it is the
- * first with i > n, bit 4 when it is the last of its output.
+ * first with i > n, bit 4 when it is the last of its output. o is static (the turn never runs
+ * in an interrupt, nor within itself): without a stack frame, and with r8 marked used, the
+ * function takes the shared prologue (70 bytes less) and is as fast as with o on the stack.
  */
 #define TT(j, above, neg, last) ((uint8_t)(((j) << 2) | ((above) << 1) | (neg) | ((last) << 4)))
 static const uint8_t TURN[12] PROGMEM = {
@@ -422,7 +424,8 @@ static const uint8_t TURN[12] PROGMEM = {
 
 NOINLINE void quat_turn(float q[4], const float h[3])
 {
-    float o[3];
+    SAVE_RUN("r8");
+    static float o[3];   /* (12 bytes of static RAM) */
     const uint8_t *t = TURN;
     float *out = q;
     do {
@@ -520,6 +523,7 @@ static NOINLINE bool unit_scale(const uint8_t *prog, fusion_t *f, float *b)
  * close to g (one result byte instead of a flag written through a pointer). */
 static NOINLINE uint8_t acc_error(fusion_t *f, float *b, bool start)
 {
+    SAVE_RUN("r17");
     uint8_t r = 0u;
     if (unit_scale(P_ACC_N2, f, b)) {
         const uint8_t off = run(P_ACC_ERR, f, b);
@@ -548,10 +552,9 @@ static NOINLINE uint8_t acc_error(fusion_t *f, float *b, bool start)
  * used. */
 static NOINLINE bool mag_error(fusion_t *f, float *b, bool start)
 {
-    if (!unit_scale(P_MAG_EAST, f, b)) {      /* measured east, times |m_horizontal| / 2 */
-        return false;
+    if (!unit_scale(P_MAG_EAST, f, b)) {      /* measured east, times |m_horizontal| / 2, */
+        return false;                         /* and the vertical field, uT */
     }
-    (void)run(P_MAG_REF, f, b);               /* vertical and horizontal field, uT */
     float k = 0.0f;                           /* the reference's low-pass: P_MAG_LEARN */
     if ((f->flags & FUSION_FLAG_MAG_REF) == 0u) {
         k = 1.0f;
@@ -560,7 +563,8 @@ static NOINLINE bool mag_error(fusion_t *f, float *b, bool start)
     }
     f->flags |= FUSION_FLAG_MAG_REF;
     b[MZ - FVM_SPLIT] = k;
-    const bool bad = run(P_MAG_LEARN, f, b) != 0u;   /* MX, MY: measured - learned */
+    /* the horizontal field; MX, MY: measured - learned */
+    const bool bad = run(P_MAG_LEARN, f, b) != 0u;
     const uint8_t g = gate(f, (bad && !start) ? (GATE_BAD | GATE_COUNT) : 0u, b,
                            &f->mag_hold_t, FLAG_MAG_RECOVER);
     if ((g & GATE_RECOVERED) != 0u) {
@@ -585,6 +589,7 @@ static const float GAINS[4][2] PROGMEM = {
 /* v into dst when it is valid (vec_is_valid) */
 static NOINLINE bool take(float *dst, const float *v, float max)
 {
+    SAVE_RUN("r28", "r29");
     if (!vec_is_valid(v, max)) {
         return false;
     }

@@ -15,5 +15,6 @@ status_t i2c_reg_write(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t 
 NOINLINE status_t i2c_reg_read(const i2c_bus_t *bus, uint8_t addr, uint8_t reg, uint8_t *out,
                                uint8_t len)
 {
+    SAVE_RUN("r15");
     return bus->transfer(bus->ctx, addr, &reg, 1u, out, len);
 }

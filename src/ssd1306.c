@@ -31,6 +31,7 @@ static const uint8_t INIT_SEQ[] PROGMEM = {
 
 status_t ssd1306_init(const i2c_bus_t *bus)
 {
+    SAVE_RUN("r15");
     uint8_t seq[sizeof INIT_SEQ];
     memcpy_P(seq, INIT_SEQ, sizeof seq);
     return bus->transfer(bus->ctx, SSD1306_ADDR, seq, (uint8_t)sizeof seq, 0, 0u);
