@@ -882,6 +882,7 @@ static const char LABELS_9[] PROGMEM = "ax\0ay\0az\0gx\0gy\0gz\0mx\0my\0mz\0";
  * those of infinity), as the float comparisons would decide them, without their calls. */
 static NOINLINE int32_t round_scaled(float v, float k)
 {
+    SAVE_RUN("r28", "r29");   /* one run of saved registers: the shared prologue (status.h) */
     union {
         float f;
         uint32_t u;
@@ -1058,6 +1059,7 @@ static NOINLINE uint16_t quiet_ms(const app_t *app, const uint32_t *t)
  */
 static NOINLINE void data_checks(app_t *app)
 {
+    SAVE_RUN("r14");   /* one run of saved registers: the shared prologue (status.h) */
     const uint32_t *t = &app->imu_changed_ms;   /* imu, mag changed; saturated; overflow */
     const uint32_t *other = t + 1;
     uint8_t devices = app->mag_fitted ? 2u : 1u;
