@@ -64,12 +64,17 @@ $(LINK_SEARCH): tools/link_order_search.c
 	@mkdir -p $(dir $@)
 	gcc -std=c99 -O2 -Wall -Wextra -Werror $< -o $@ -lm
 
+# $(call ordered_link,dir,objects,elf): the two links, their files in dir
+define ordered_link
+	$(AVR_CC) $(AVR_LDFLAGS) $(2) -o $(1)/first.elf -Wl,-Map=$(1)/first.map,--verbose -lm \
+	    > $(1)/first.ld
+	python3 tools/link_order.py --search $(LINK_SEARCH) $(1)/first.map $(1)/first.elf \
+	    $(1)/first.ld $(1)/marg.ld
+	$(AVR_CC) $(AVR_LDFLAGS) -Wl,-T,$(1)/marg.ld $(2) -o $(3) -lm
+endef
+
 $(ELF): $(AVR_OBJ) tools/link_order.py $(LINK_SEARCH)
-	$(AVR_CC) $(AVR_LDFLAGS) $(AVR_OBJ) -o $(AVR_DIR)/first.elf \
-	    -Wl,-Map=$(AVR_DIR)/first.map,--verbose -lm > $(AVR_DIR)/first.ld
-	python3 tools/link_order.py --search $(LINK_SEARCH) $(AVR_DIR)/first.map \
-	    $(AVR_DIR)/first.elf $(AVR_DIR)/first.ld $(AVR_DIR)/marg.ld
-	$(AVR_CC) $(AVR_LDFLAGS) -Wl,-T,$(AVR_DIR)/marg.ld $(AVR_OBJ) -o $@ -lm
+	$(call ordered_link,$(AVR_DIR),$(AVR_OBJ),$@)
 
 $(HEX): $(ELF)
 	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
@@ -87,6 +92,20 @@ $(HANG_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
 
 $(HANG_ELF): $(HANG_OBJ)
 	$(AVR_CC) $(AVR_LDFLAGS) $^ -o $@ -lm
+
+# The build that make bench profiles: the same sources with MARG_PROFILE, which turns on the
+# cycle markers of include/profile.h (an OUT instruction each, 110 bytes in all, not in the
+# image that is flashed), linked the same way.
+PROF_DIR    := $(BUILD)/avr-prof
+PROF_ELF    := $(PROF_DIR)/marg.elf
+PROF_OBJ    := $(patsubst %.c,$(PROF_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
+
+$(PROF_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
+	@mkdir -p $(dir $@)
+	$(AVR_CC) $(AVR_CFLAGS) -DMARG_PROFILE -c $< -o $@
+
+$(PROF_ELF): $(PROF_OBJ) tools/link_order.py $(LINK_SEARCH)
+	$(call ordered_link,$(PROF_DIR),$(PROF_OBJ),$@)
 
 hang-build: deps-build
 	@$(MAKE) --no-print-directory $(HANG_ELF)
@@ -217,13 +236,14 @@ fuzz: deps-fuzz
 
 # the fusion filter alone in a small AVR program: its calls timed without the firmware around
 FUSION_BENCH := $(AVR_DIR)/fusion_bench.elf
-$(FUSION_BENCH): bench/fusion_bench.c src/fusion.c include/fusion.h src/sensor_angles.c
-	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) bench/fusion_bench.c src/fusion.c src/fvm.c src/sensor_angles.c \
+$(FUSION_BENCH): bench/fusion_bench.c src/fusion.c include/fusion.h src/sensor_angles.c \
+                 src/fvm.c include/fvm.h include/profile.h
+	$(AVR_CC) $(AVR_CFLAGS) -DMARG_PROFILE $(AVR_LDFLAGS) bench/fusion_bench.c src/fusion.c src/fvm.c src/sensor_angles.c \
 	    -o $@ -lm
 
 bench: deps-sim
-	@$(MAKE) --no-print-directory firmware sim-build $(FUSION_BENCH)
-	@tools/bench.sh $(SIM_BIN) $(ELF) $(FUSION_BENCH)
+	@$(MAKE) --no-print-directory firmware sim-build $(PROF_ELF) $(FUSION_BENCH)
+	@tools/bench.sh $(SIM_BIN) $(ELF) $(PROF_ELF) $(FUSION_BENCH)
 
 clean:
 	rm -rf $(BUILD)

@@ -2,12 +2,13 @@
  * @file profile.h
  * @brief Cycle markers for the simulated board: a write of v to GPIOR0 starts marker v, a write
  * of v | 0x80 ends it; `marg-sim --profile` counts the cycles between (`make bench`). One
- * OUT instruction on the AVR; nothing on the host.
+ * OUT instruction on the AVR in the build that make bench profiles (MARG_PROFILE defined);
+ * nothing in the image that is flashed, nor on the host.
  */
 #ifndef PROFILE_H
 #define PROFILE_H
 
-#if defined(__AVR__)
+#if defined(__AVR__) && defined(MARG_PROFILE)
 #include <avr/io.h>
 #define PROFILE_MARK(v) (GPIOR0 = (uint8_t)(v))
 #else

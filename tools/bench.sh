@@ -2,9 +2,11 @@
 # make bench: measured figures of the firmware, printed as a table and written to
 # build/bench.txt. Cycle counts come from the simulator (exact), bus time from bytes and bits
 # (the simulator's bus timing is not real, SIMAVR.md), sizes from avr-size and a painted stack.
-# usage: bench.sh sim_binary firmware.elf fusion_bench.elf
+# Sizes and stacks are those of the image that is flashed; the cycle counts come from the same
+# sources built with the profile markers (MARG_PROFILE: an OUT instruction, one cycle, each).
+# usage: bench.sh sim_binary firmware.elf profiled.elf fusion_bench.elf
 set -eu
-sim=$1; elf=$2; fusion_elf=${3:-}
+sim=$1; elf=$2; prof=$3; fusion_elf=${4:-}
 out=build/bench.txt
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 
@@ -23,13 +25,19 @@ hex() { printf "%d" "0x$(avr-nm -S "$tmp/sz.o" | awk -v n="$1" '$4==n {print $2}
 flash=$(avr-size -A "$elf" | awk '$1==".text"{t=$2} $1==".data"{d=$2} END{print t+d}')
 sram=$(avr-size -A "$elf" | awk '$1==".data"{d=$2} $1==".bss"{b=$2} $1==".noinit"{n=$2} END{print d+b+n}')
 
-# a magnetometer calibration under a tumble, profiled, with the stack measured
-"$sim" --quiet --profile --stack --scenario sim/scenarios/bench_mag.scn "$elf" > "$tmp/prof" 2>&1 || {
+# a magnetometer calibration under a tumble, profiled, and its stack measured
+"$sim" --quiet --profile --scenario sim/scenarios/bench_mag.scn "$prof" > "$tmp/prof" 2>&1 || {
     cat "$tmp/prof"; exit 1; }
 grep -q "^PASS" "$tmp/prof" || { cat "$tmp/prof"; exit 1; }
 add=$(awk '$2=="0x01" {print $4, $6, $3}' "$tmp/prof")
 step=$(awk '$2=="0x02" {print $4, $6, $3}' "$tmp/prof")
-stack=$(sed -n 's/^stack: peak \([0-9]*\) bytes used, \([0-9]*\) free.*/\1 \2/p' "$tmp/prof")
+"$sim" --quiet --stack --scenario sim/scenarios/bench_mag.scn "$elf" > "$tmp/magst" 2>&1 || {
+    cat "$tmp/magst"; exit 1; }
+stack=$(sed -n 's/^stack: peak \([0-9]*\) bytes used, \([0-9]*\) free.*/\1 \2/p' "$tmp/magst")
+# the worst path of test_sim_stack.sh: the solve, compass pages, commands and packets at once
+"$sim" --quiet --stack --scenario sim/tests/stack/worst_path.scn "$elf" > "$tmp/worst" 2>&1 || {
+    cat "$tmp/worst"; exit 1; }
+stack_worst=$(sed -n 's/^stack: peak \([0-9]*\) bytes used, \([0-9]*\) free.*/\1 \2/p' "$tmp/worst")
 # the deepest run we have: the whole field calibration, then the fused attitude at 12
 # orientations, shaking and a turn, with the OLED compass (about 2.5 minutes of simulation)
 "$sim" --quiet --stack --scenario sim/tests/fusion_accuracy.scn "$elf" > "$tmp/acc" 2>&1 || {
@@ -44,7 +52,7 @@ bus_bytes10=$((5 * 27 + 5 * 5 + 11))
 bus_cycles=$((bus_bytes10 * 9 * (16 + 2 * 12) / 10))
 
 # the firmware at work: stage cycles and rates from its profile markers (include/profile.h)
-"$sim" --quiet --profile --scenario sim/scenarios/bench_run.scn "$elf" > "$tmp/run" 2>&1 || {
+"$sim" --quiet --profile --scenario sim/scenarios/bench_run.scn "$prof" > "$tmp/run" 2>&1 || {
     cat "$tmp/run"; exit 1; }
 stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
 
@@ -57,7 +65,9 @@ stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
     printf "%-52s %s\n" "peak stack, magnetometer calibration (painted)" "$1 bytes ($2 free)"
     set -- $stack_all
     printf "%-52s %s\n" "peak stack, calibration + fused attitude (painted)" "$1 bytes ($2 free)"
-    printf "%-52s %s\n" "static RAM + that peak stack" "$((sram + $1)) of 2048 bytes"
+    set -- $stack_worst
+    printf "%-52s %s\n" "peak stack, worst path of test_sim_stack (painted)" "$1 bytes ($2 free)"
+    printf "%-52s %s\n" "static RAM + the worst path's peak stack" "$((sram + $1)) of 2048 bytes"
     printf "%-52s %s\n" "calibration state: calp_t (in static RAM)" "$(hex calp_size) bytes"
     printf "%-52s %s\n" "  of which mag_fit_t, mag_fit_solver_t (overlaid)" "$(hex fit_size) + $(hex solver_size) bytes"
     printf "%-52s %s\n" "calibration record calib_t" "$(hex calib_size) bytes"
