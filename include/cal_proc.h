@@ -56,11 +56,12 @@ typedef struct {
                                     coverage tens printed (mag); also for displays */
     uint32_t start_ms;
     calp_block_t blk;
-    uint16_t still_blocks;     /**< consecutive still blocks */
+    uint8_t still_blocks;      /**< consecutive still blocks (read up to 8; may wrap after) */
     bool prompted;             /**< a prompt was given for this still episode */
     float acc_sum[3];          /**< sums over the consecutive still blocks */
     float gyr_sum[3];
-    uint32_t sum_n;
+    uint16_t sum_n;            /**< samples in the sums: at most the 8 blocks of the gyro's 2 s
+                                    when read (about 2,000 at 1 kHz); afterwards unread */
     /* the sensors' parts (one at a time: the work areas share memory) */
     union {
         struct {

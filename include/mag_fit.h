@@ -143,7 +143,7 @@ typedef struct {
             int16_t k[3];   /**< shift of the sums, counts */
             uint16_t range; /**< largest range, counts: the scale of the normalisation */
             uint8_t ax;     /**< axis being shifted */
-            uint8_t j;      /**< Pascal pass 1..4 */
+            uint8_t j;      /**< Pascal pass 0..3 */
             uint8_t m;      /**< slot */
         } sh;
         struct {
@@ -184,7 +184,7 @@ void mag_fit_init(mag_fit_t *fit);
 /**
  * @brief Add one raw sample (counts, sensor frame). Cost: 6 16x16->32 multiplies, one
  * table-driven loop of 34 32x32->64 multiply-accumulates (no general 64x64 multiply) and the
- * direction bin: about 14,000 AVR cycles (0.88 ms; simavr, avr-gcc 5.4 -Os), so feed it at the
+ * direction bin: about 11,300 AVR cycles (0.71 ms; simavr, avr-gcc 5.4 -Os), so feed it at the
  * magnetometer rate or below.
  * @return false if the sample was ignored: |m - ref| > MAG_FIT_D_MAX on an axis, n at
  * MAG_FIT_N_MAX, or a solve running.

@@ -164,11 +164,13 @@ static NOINLINE void faces_left(char lead, uint8_t done)
 {
     term_putc(lead);
     term_puts_P(PSTR(" Left:"));
-    for (uint8_t f = 0u; f < 6u; f++) {
-        if ((done & (1u << f)) == 0u) {
+    const char *name_P = FACES;
+    for (uint8_t f = 6u; f != 0u; f--, done >>= 1) {
+        if ((done & 1u) == 0u) {
             term_putc(' ');
-            term_puts_P(calp_face_name_P(f));
+            term_puts_P(name_P);
         }
+        name_P += 3;
     }
     term_eol();
 }
@@ -176,8 +178,8 @@ static NOINLINE void faces_left(char lead, uint8_t done)
 static uint8_t popcount6(uint8_t v)
 {
     uint8_t n = 0u;
-    for (uint8_t f = 0u; f < 6u; f++) {
-        n = (uint8_t)(n + ((v >> f) & 1u));
+    for (; v != 0u; v &= (uint8_t)(v - 1u)) {   /* clears the lowest bit set */
+        n++;
     }
     return n;
 }
@@ -231,6 +233,7 @@ void calp_abort(calp_t *p)
 }
 
 /* The procedure of one sensor ended well: chain on, or stop. */
+typedef char chain_order[(CALP_ACCEL == CALP_GYRO + 1 && CALP_MAG == CALP_ACCEL + 1) ? 1 : -1];
 static calp_event_t finish(calp_t *p)
 {
     OPAQUE(p);
@@ -239,7 +242,7 @@ static calp_event_t finish(calp_t *p)
     /* the next procedure of a chain begins with the next sample: until then the work area is
      * free for the caller's save (calp_scratch) */
     if (p->chain && s != CALP_MAG) {
-        p->next = (s == CALP_GYRO) ? CALP_ACCEL : CALP_MAG;
+        p->next = (calp_sensor_t)(s + 1u);   /* gyro, accel, mag in order */
     } else {
         p->chain = false;
     }
@@ -316,7 +319,7 @@ static const uint8_t P_MEAN[] PROGMEM = {
     FVM_ST(FVM_SPLIT + 2u), FVM_ST(FVM_SPLIT + 1u), FVM_ST(FVM_SPLIT), FVM_END
 };
 
-static void still_mean(const float *sum, uint32_t n, float *out)
+static void still_mean(const float *sum, uint16_t n, float *out)
 {
     *out = (float)n;
     (void)fvm_run(P_MEAN, (float *)(uintptr_t)sum, out);   /* reads bank a only */
@@ -398,9 +401,10 @@ bool calp_accel_solve(const float mean[6][3], float offset[3], float m[3][3])
     return true;
 }
 
-/* The face programs: bank a is the mean specific force f, bank b the scratch. */
-enum { F_X = 0, F_Y, F_Z };
-enum { F_K = FVM_SPLIT, F_OFF };
+/* The face programs: bank a is the mean specific force f and a fourth float, the angle's place;
+ * P_FACE_OFF's bank b starts at f_k (f + k). */
+enum { F_X = 0, F_Y, F_Z, F_OFF, F_LEN };
+enum { F_K = FVM_SPLIT };
 /* flags: bit 2 |f_y| > |f_x|, bit 1 |f_z| > |f_x|, bit 0 |f_z| > |f_y| */
 static const uint8_t P_FACE_AXIS[] PROGMEM = {
     F_Y, FVM_ABS, F_X, FVM_ABS, FVM_GT, F_Z, FVM_ABS, F_X, FVM_ABS, FVM_GT,
@@ -417,25 +421,25 @@ static const uint8_t P_FACE_OFF[] PROGMEM = {
     FVM_GT, FVM_K_0, F_K, FVM_GT, FVM_END
 };
 
-/* Face of a still specific-force vector: 0..5, or -1 if no axis is within 10 degrees of
- * gravity; *off_deg = angle to the nearest axis. */
-static int8_t face_of(float f[3], float *off_deg)
+/* The axis k for each value gt of those flags, in bits 2 gt + 1 .. 2 gt: for gt 4..7 (|f_y| >
+ * |f_x|) z if |f_z| > |f_y|, else y; for gt 0..3 z if |f_z| > |f_x|, else x */
+#define FACE_AXIS_K 0x99A0u
+
+#define FACE_NONE 0xFFu
+
+/* Face of a still specific-force vector f[0..2]: 0..5, or FACE_NONE if no axis is within 10
+ * degrees of gravity; f[F_OFF] = angle to the nearest axis. */
+static uint8_t face_of(float f[F_LEN])
 {
-    float b[2];
-    /* k: the axis of the largest |f_k|, the first of equals */
-    const uint8_t gt = fvm_run(P_FACE_AXIS, f, b);
-    uint8_t k = ((gt & 4u) != 0u) ? 1u : 0u;
-    if ((gt & ((k != 0u) ? 1u : 2u)) != 0u) {
-        k = 2u;
-    }
-    b[F_K - FVM_SPLIT] = f[k];
-    const uint8_t fl = fvm_run(P_FACE_OFF, f, b);
-    *off_deg = b[F_OFF - FVM_SPLIT];
+    /* k: the axis of the largest |f_k|, the first of equals (bank b unused) */
+    const uint8_t gt = fvm_run(P_FACE_AXIS, f, f);
+    const uint8_t k = (uint8_t)((FACE_AXIS_K >> (2u * gt)) & 3u);
+    const uint8_t fl = fvm_run(P_FACE_OFF, f, &f[k]);
     if ((fl & 2u) != 0u) {
-        return -1;
+        return FACE_NONE;
     }
     /* f is the reaction to gravity: pointing up. Axis k down means f_k < 0: face "k+". */
-    return (int8_t)(2u * k + (fl ^ 1u));
+    return (uint8_t)(2u * k + (fl ^ 1u));
 }
 
 /* The figures of a solved accelerometer calibration (fvm.h). P_SCALE_CROSS: bank a is M, bank b
@@ -490,23 +494,25 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
  * taken are p->progress, a bit each. */
 static calp_event_t accel_still(calp_t *p, const calib_t *cal, calib_t *out)
 {
-    float f[3];
-    float off_deg;
+    float f[F_LEN];
     still_mean(p->acc_sum, p->sum_n, f);
-    const int8_t face = face_of(f, &off_deg);
+    const uint8_t face = face_of(f);
     p->prompted = true;  /* one capture or prompt per still episode */
-    if (face < 0) {
+    if (face == FACE_NONE) {
         term_puts_P(PSTR("# Not on a face: "));
-        term_fixed(off_deg, 0u);
+        term_fixed(f[F_OFF], 0u);
         term_puts_P(PSTR(" deg off"));
         term_eol();
         return CALP_RUNNING;
     }
-    const char *name_P = calp_face_name_P((uint8_t)face);
-    const uint8_t bit = (uint8_t)(1u << face);
+    const char *name_P = &FACES[3u * face];   /* calp_face_name_P(), face < 6 */
+    uint8_t bit = 1u;
+    for (uint8_t i = face; i != 0u; i--) {
+        bit = (uint8_t)(bit << 1);   /* 1 << face in 8 bits */
+    }
     const bool again = (p->progress & bit) != 0u;
     if (!again) {
-        memcpy(p->u.accel.mean[face], f, sizeof f);
+        memcpy(p->u.accel.mean[face], f, sizeof p->u.accel.mean[face]);
         p->progress |= bit;
         event(CALP_ACCEL, PSTR("face "));
         term_puts_P(name_P);
@@ -614,7 +620,7 @@ static calp_event_t mag_result(calp_t *p, mag_fit_status_t st, const calib_t *ca
 
 /* The magnetometer's part of calp_feed(): the solve's steps, its start, the time-out (@p late:
  * the procedure's time is up). Inlined with mag_result() into calp_feed(), bound to the global
- * like it: 88 bytes less than out of line. */
+ * like it: about 100 bytes less than out of line. */
 static calp_event_t mag_poll(calp_t *p, bool late, const calib_t *cal, calib_t *out)
 {
     if (p->u.mag.solving) {
@@ -673,8 +679,8 @@ static NOINLINE void block_add(float *sum, const float *v)
 }
 
 /* Free to be inlined into its one caller in the firmware and bound to the global there (no
- * noclone): its fields are then absolute addresses, and the image is 94 bytes smaller than with
- * the pointer kept. */
+ * noclone): its fields are then absolute addresses, and the image is about 190 bytes smaller
+ * than with the pointer kept. */
 calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32_t now_ms,
                        const calib_t *cal, calib_t *out)
 {

@@ -51,11 +51,17 @@
 
 /* Size matters more than speed here: keep the shared helpers out of line. KEEP_PTR also stops
  * gcc -flto from cloning a function for the firmware's one solver (a ".constprop" clone turns
- * every field access into a 4-byte absolute lds/sts instead of a 2-byte ldd/std). */
+ * every field access into a 4-byte absolute lds/sts instead of a 2-byte ldd/std); where the
+ * fields lie beyond that reach anyway (load_step()), plain NOINLINE is smaller. */
 #if defined(__GNUC__)
 #define NOINLINE __attribute__((noinline))
 #else
 #define NOINLINE
+#endif
+#if defined(__GNUC__)
+#define ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define ALWAYS_INLINE inline
 #endif
 #if defined(__GNUC__) && !defined(__clang__)
 #define KEEP_PTR __attribute__((noinline, noclone))
@@ -179,8 +185,9 @@ static const uint8_t LOWER[3][MAG_FIT_NSUM] PROGMEM = {
       0x4Bu, 0xFFu, 0x0Cu, 0x4Du, 0x8Eu, 0xFFu, 0x0Fu, 0x50u, 0x91u, 0xD2u }
 };
 
+#define CFG_MIN_COVERAGE_PCT 60u
 static const mag_fit_config_t CFG_DEFAULT PROGMEM = {
-    MAG_FIT_MIN_SAMPLES, 60u, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f, NULL
+    MAG_FIT_MIN_SAMPLES, CFG_MIN_COVERAGE_PCT, 40u, true, 10.0f, 1.0f, 15.0f, 100.0f, NULL
 };
 
 /* d -= x k (mod 2^64) on little-endian bytes: 8 byte steps, no 64 x 64 multiply. */
@@ -308,7 +315,7 @@ static const uint8_t P_CBRT[] PROGMEM = {
     FVM_ST(CB_THIRD), CB_STEP, CB_STEP, CB_STEP, FVM_END
 };
 
-static NOINLINE float inv_cbrt(float x)
+static float inv_cbrt(float x)
 {
     float r[CB_N];
     uint32_t i;
@@ -335,8 +342,9 @@ uint32_t mag_fit_count(const mag_fit_t *fit)
     return fit->n;
 }
 
-/* *s += a b, one copy of the 32 x 32 -> 64 multiply-accumulate (libgcc's __mulsidi3). */
-static NOINLINE void mac(int64_t *s, int32_t a, int32_t b)
+/* *s += a b, the 32 x 32 -> 64 multiply-accumulate (libgcc's __mulsidi3), written once in
+ * mag_fit_add()'s loop: inlined there, about 56 bytes less than the call (and faster). */
+static ALWAYS_INLINE void mac(int64_t *s, int32_t a, int32_t b)
 {
     *s += (int64_t)a * b;
 }
@@ -608,12 +616,19 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
      * sums: they are written later */
     memset(&sv->res, 0, sizeof *sv - offsetof(mag_fit_solver_t, res));
     sv->fit = fit;
+    /* the figures the begin checks, and the frame: the defaults' as constants (known here when
+     * the caller passes NULL) */
+    uint32_t min_n = MAG_FIT_MIN_SAMPLES;
+    uint8_t min_cov = CFG_MIN_COVERAGE_PCT;
+    const float(*frame)[3] = NULL;
     if (cfg != NULL) {
         sv->cfg = *cfg;
+        min_n = cfg->min_samples;
+        min_cov = cfg->min_coverage_pct;
+        frame = cfg->frame;
     } else {
         mag_fit_config_default(&sv->cfg);
     }
-    cfg = &sv->cfg;
     fit->solving = 1u;
     const uint32_t n = fit->n;
     sv->res.n = n;
@@ -628,9 +643,9 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
         range = (r > range) ? r : range;
     }
     mag_fit_status_t st = MAG_FIT_BUSY;
-    if (n < cfg->min_samples || n < 9u) {
+    if (n < min_n || n < 9u) {
         st = MAG_FIT_ERR_SAMPLES;
-    } else if (cov < cfg->min_coverage_pct) {
+    } else if (cov < min_cov) {
         st = MAG_FIT_ERR_COVERAGE;
     } else if (range < 2u) {
         st = MAG_FIT_ERR_ILL;
@@ -640,21 +655,21 @@ void mag_fit_solve_begin(mag_fit_solver_t *sv, mag_fit_t *fit, const mag_fit_con
         return;
     }
     sv->h.sh.range = range;
-    sv->h.sh.m = MAG_FIT_NSUM - 1u;
-    sv->h.sh.j = 1u;
+    sv->h.sh.m = MAG_FIT_NSUM - 1u; /* pass j 0 (the begin's memset) */
     /* the frame waits in res.w (unused until the frame change) */
-    if (cfg->frame != NULL) {
-        memcpy(sv->res.w, cfg->frame, sizeof sv->res.w);
+    if (frame != NULL) {
+        memcpy(sv->res.w, frame, sizeof sv->res.w);
     } else {
         mag_fit_identity(sv->res.w);
     }
 }
 
-/* Shift step: up to SHIFT_OPS multiply-subtracts. Pass j of axis ax updates, for every monomial
- * with exponent e >= j on ax, S_e -= k S_(e-1), visiting the slots from 33 down to 0 so that the
- * lower neighbour is still of the previous pass. After the 4 passes of an axis its sums are
- * sum_i C(e,i) (-k)^(e-i) S_i: those of d - k, exactly (intermediate products k S may exceed
- * int64, uint64 wraps, the final values are below 2047^4 n). @return true when done. */
+/* Shift step: up to SHIFT_OPS multiply-subtracts. Pass j + 1 of axis ax (j = 0..3 in h.sh)
+ * updates, for every monomial with exponent e > j on ax, S_e -= k S_(e-1), visiting the slots
+ * from 33 down to 0 so that the lower neighbour is still of the previous pass. After the 4
+ * passes of an axis its sums are sum_i C(e,i) (-k)^(e-i) S_i: those of d - k, exactly
+ * (intermediate products k S may exceed int64, uint64 wraps, the final values are below
+ * 2047^4 n). An axis with k = 0 is skipped at once. @return true when done. */
 static bool shift_step(mag_fit_solver_t *sv)
 {
     mag_fit_t *fit = sv->fit;
@@ -666,22 +681,26 @@ static bool shift_step(mag_fit_solver_t *sv)
         }
         const int16_t k = sv->h.sh.k[ax];
         const uint8_t m = sv->h.sh.m;
-        const uint8_t lo = PGM_READ_U8(&LOWER[ax][m]);
-        if (k != 0 && lo != LOW_NONE && (lo >> 6) >= sv->h.sh.j - 1u) {
-            const uint8_t sl = (uint8_t)(lo & 63u);
-            const void *src = (sl == LOW_COUNT) ? (const void *)&n : (const void *)&fit->s[sl];
-            mul_sub((uint8_t *)&fit->s[m], (const uint8_t *)src, k);
-            ops++;
-        }
-        if (m != 0u && k != 0) {
-            sv->h.sh.m = (uint8_t)(m - 1u);
-        } else {
-            sv->h.sh.m = MAG_FIT_NSUM - 1u;
-            if (++sv->h.sh.j == 5u || k == 0) {
-                sv->h.sh.j = 1u;
-                fit->ref[ax] = (int16_t)(fit->ref[ax] + k);
-                sv->h.sh.ax = (uint8_t)(ax + 1u);
+        if (k != 0) {
+            const uint8_t lo = PGM_READ_U8(&LOWER[ax][m]);
+            if (lo != LOW_NONE && (lo >> 6) >= sv->h.sh.j) {
+                const uint8_t sl = (uint8_t)(lo & 63u);
+                const void *src = (sl == LOW_COUNT) ? (const void *)&n :
+                                                      (const void *)&fit->s[sl];
+                mul_sub((uint8_t *)&fit->s[m], (const uint8_t *)src, k);
+                ops++;
             }
+            if (m != 0u) {
+                sv->h.sh.m = (uint8_t)(m - 1u);
+                continue;
+            }
+        }
+        /* the pass ends (an axis without shift at once) */
+        sv->h.sh.m = MAG_FIT_NSUM - 1u;
+        if (k == 0 || ++sv->h.sh.j == 4u) {
+            sv->h.sh.j = 0u;
+            fit->ref[ax] = (int16_t)(fit->ref[ax] + k);
+            sv->h.sh.ax = (uint8_t)(ax + 1u);
         }
     }
     return false;
@@ -691,7 +710,7 @@ static bool shift_step(mag_fit_solver_t *sv)
  * slots 33 .. 9, then 0 .. 8: a float never lands on an unread sum where the solver overlays
  * them, and those are spent then (samples stay refused). First the normalisation, over the
  * shift's state. Out of line: the solve step's frame stays as it was. */
-static KEEP_PTR void load_step(mag_fit_solver_t *sv, uint8_t idx)
+static NOINLINE void load_step(mag_fit_solver_t *sv, uint8_t idx)
 {
     mag_fit_t *fit = sv->fit;
     if (idx == 0u) {
