@@ -48,6 +48,21 @@ typedef struct {
     bool have_prev;
 } calp_block_t;
 
+/** The stillness detection of the gyro's and the accelerometer's procedures and the faces'
+ * means: the magnetometer's procedure uses none of it, and shares its memory. The sums come
+ * first (within an ldd/std's reach of the struct's address), the block last: it is the part that
+ * the procedure's result may overlay when it is written (cal_proc.c, calp_result()). */
+typedef struct {
+    uint8_t still_blocks;      /**< consecutive still blocks (read up to 8; may wrap after) */
+    bool prompted;             /**< a prompt was given for this still episode */
+    float acc_sum[3];          /**< sums over the consecutive still blocks */
+    float gyr_sum[3];
+    uint16_t sum_n;            /**< samples in the sums: at most the 8 blocks of the gyro's 2 s
+                                    when read (about 2,000 at 1 kHz); afterwards unread */
+    float mean[6][3];          /**< accelerometer: specific force on each face, m/s^2, body */
+    calp_block_t blk;
+} calp_still_t;
+
 typedef struct {
     calp_sensor_t sensor;
     calp_sensor_t next;        /**< a chain's next procedure, begun with the next sample */
@@ -55,18 +70,9 @@ typedef struct {
     uint8_t progress;          /**< faces taken (accel: bit per face, x+ x- y+ y- z+ z-),
                                     coverage tens printed (mag); also for displays */
     uint32_t start_ms;
-    calp_block_t blk;
-    uint8_t still_blocks;      /**< consecutive still blocks (read up to 8; may wrap after) */
-    bool prompted;             /**< a prompt was given for this still episode */
-    float acc_sum[3];          /**< sums over the consecutive still blocks */
-    float gyr_sum[3];
-    uint16_t sum_n;            /**< samples in the sums: at most the 8 blocks of the gyro's 2 s
-                                    when read (about 2,000 at 1 kHz); afterwards unread */
     /* the sensors' parts (one at a time: the work areas share memory) */
     union {
-        struct {
-            float mean[6][3];      /**< specific force on each face, m/s^2, body frame */
-        } accel;
+        calp_still_t st;           /**< the gyro's and the accelerometer's */
         struct {
             mag_fit_area_t area;   /**< area.fit while collecting; area.solve.sv over its sums */
             bool solving;

@@ -109,21 +109,21 @@ static void block_reset(calp_block_t *b, uint32_t now_ms)
 
 /* sums_reset() and begin() clear runs of calp_t's fields with one memset each */
 typedef char calp_runs_check[(offsetof(calp_t, progress) < offsetof(calp_t, start_ms) &&
-                              offsetof(calp_t, start_ms) < offsetof(calp_t, blk) &&
-                              offsetof(calp_t, blk) < offsetof(calp_t, still_blocks) &&
-                              offsetof(calp_t, still_blocks) < offsetof(calp_t, prompted) &&
-                              offsetof(calp_t, prompted) < offsetof(calp_t, acc_sum) &&
-                              offsetof(calp_t, acc_sum) < offsetof(calp_t, gyr_sum) &&
-                              offsetof(calp_t, gyr_sum) < offsetof(calp_t, sum_n) &&
-                              offsetof(calp_t, sum_n) < offsetof(calp_t, u) &&
-                              offsetof(calp_t, u) < offsetof(calp_t, asa)) ? 1 : -1];
+                              offsetof(calp_t, start_ms) < offsetof(calp_t, u) &&
+                              offsetof(calp_t, u) < offsetof(calp_t, asa) &&
+                              offsetof(calp_still_t, still_blocks) <
+                                  offsetof(calp_still_t, prompted) &&
+                              offsetof(calp_still_t, prompted) < offsetof(calp_still_t, acc_sum) &&
+                              offsetof(calp_still_t, acc_sum) < offsetof(calp_still_t, gyr_sum) &&
+                              offsetof(calp_still_t, gyr_sum) < offsetof(calp_still_t, sum_n)) ?
+                             1 : -1];
 
 static void sums_reset(calp_t *p)
 {
     /* still_blocks, prompted, acc_sum, gyr_sum and sum_n lie one after the other (0.0f is
      * all-zero bits) */
-    memset(&p->still_blocks, 0, offsetof(calp_t, sum_n) + sizeof p->sum_n -
-                                offsetof(calp_t, still_blocks));
+    memset(&p->u.st.still_blocks, 0, offsetof(calp_still_t, sum_n) + sizeof p->u.st.sum_n -
+                                     offsetof(calp_still_t, still_blocks));
 }
 
 void calp_init(calp_t *p)
@@ -137,12 +137,13 @@ bool calp_is_running(const calp_t *p)
     return p->sensor != CALP_IDLE || p->next != CALP_IDLE;
 }
 
-/* calp_result()'s place: past the face means and the caller's 124-byte buffer, inside the
- * magnetometer solver's work arrays (the fit's sums and the Cholesky factor, dead when the
+/* calp_result()'s place: past the stillness sums and the face means (which the gyro's and the
+ * accelerometer's results are made from after their result is begun; it overlays the block,
+ * unused by then) and the caller's 124-byte buffer, inside the magnetometer solver's work arrays (the fit's sums and the Cholesky factor, dead when the
  * procedure finishes) and before the solver's result, which mag_result() reads while it writes
  * calp_result() (C99 has no static assert: a negative array size fails the build) */
 #define CALP_MAG_RES_AT (offsetof(calp_t, u.mag.area.solve.sv.res) - offsetof(calp_t, u))
-typedef char calp_result_check[(CALP_RESULT_OFFSET >= sizeof(((calp_t *)0)->u.accel) &&
+typedef char calp_result_check[(CALP_RESULT_OFFSET >= offsetof(calp_still_t, blk) &&
                                 CALP_RESULT_OFFSET >= sizeof(cal_store_buf_t) &&
                                 CALP_RESULT_OFFSET % 4u == 0u &&
                                 CALP_RESULT_OFFSET + sizeof(calib_t) <= CALP_MAG_RES_AT) ? 1 :
@@ -192,7 +193,9 @@ static void begin(calp_t *p, calp_sensor_t s, uint32_t now_ms)
      * accumulator too, and solving false */
     memset(&p->progress, 0, offsetof(calp_t, asa) - offsetof(calp_t, progress));
     p->start_ms = now_ms;
-    p->blk.start_ms = now_ms;
+    if (s != CALP_MAG) {
+        p->u.st.blk.start_ms = now_ms;   /* (the magnetometer's fit lies there) */
+    }
     event(s, PSTR("start"));
     term_eol();
     say_P(&PROMPTS[PGM_READ_U8(&PROMPT_AT[(uint8_t)s & 3u])]);
@@ -331,11 +334,11 @@ static void still_mean(const float *sum, uint16_t n, float *out)
 static calp_event_t gyro_done(calp_t *p, const calib_t *cal, calib_t *out)
 {
     draft(out, cal, CALIB_HAS_GYRO);
-    still_mean(p->gyr_sum, p->sum_n, out->gyro_bias_dps);
+    still_mean(p->u.st.gyr_sum, p->u.st.sum_n, out->gyro_bias_dps);
     event(CALP_GYRO, PSTR("done bias="));
     vec(out->gyro_bias_dps, 3u, 3u);
     term_puts_P(S_SAMPLES);
-    term_u32(p->sum_n);
+    term_u32(p->u.st.sum_n);
     term_eol();
     return finish(p);
 }
@@ -463,7 +466,7 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
 {
     draft(out, cal, CALIB_HAS_ACCEL);  /* solved in place: on a failure *out is not used */
     float *offset = out->accel_offset_mps2;
-    if (!calp_accel_solve(p->u.accel.mean, offset, out->accel_m)) {
+    if (!calp_accel_solve(p->u.st.mean, offset, out->accel_m)) {
         say_P(PSTR("Faces not flat?"));
         return fail(p, S_FIT);
     }
@@ -476,7 +479,7 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
     term_puts_P(PSTR(" cross="));
     vec(&v[V_CROSS - FVM_SPLIT], 3u, 4u);
     memcpy_P(&v[V_G - FVM_SPLIT], RESIDUAL_K, sizeof RESIDUAL_K);
-    const float *mean = p->u.accel.mean[0];
+    const float *mean = p->u.st.mean[0];
     for (uint8_t f = 0u; f < 6u; f++) {
         float c[3];
         calib_apply(offset, out->accel_m, mean, c);
@@ -495,9 +498,9 @@ static NOINLINE calp_event_t accel_done(calp_t *p, const calib_t *cal, calib_t *
 static calp_event_t accel_still(calp_t *p, const calib_t *cal, calib_t *out)
 {
     float f[F_LEN];
-    still_mean(p->acc_sum, p->sum_n, f);
+    still_mean(p->u.st.acc_sum, p->u.st.sum_n, f);
     const uint8_t face = face_of(f);
-    p->prompted = true;  /* one capture or prompt per still episode */
+    p->u.st.prompted = true;  /* one capture or prompt per still episode */
     if (face == FACE_NONE) {
         term_puts_P(PSTR("# Not on a face: "));
         term_fixed(f[F_OFF], 0u);
@@ -512,7 +515,7 @@ static calp_event_t accel_still(calp_t *p, const calib_t *cal, calib_t *out)
     }
     const bool again = (p->progress & bit) != 0u;
     if (!again) {
-        memcpy(p->u.accel.mean[face], f, sizeof p->u.accel.mean[face]);
+        memcpy(p->u.st.mean[face], f, sizeof p->u.st.mean[face]);
         p->progress |= bit;
         event(CALP_ACCEL, PSTR("face "));
         term_puts_P(name_P);
@@ -658,7 +661,8 @@ static calp_event_t mag_poll(calp_t *p, bool late, const calib_t *cal, calib_t *
 
 /* A still block joins the sums of the episode: acc_sum += a_sum, gyr_sum += g_sum, on the
  * float stack machine (bank a acc_sum and gyr_sum, adjacent; bank b the block from g_sum). */
-typedef char still_sums_adjacent[(offsetof(calp_t, gyr_sum) - offsetof(calp_t, acc_sum) ==
+typedef char still_sums_adjacent[(offsetof(calp_still_t, gyr_sum) -
+                                  offsetof(calp_still_t, acc_sum) ==
                                   3u * sizeof(float)) ? 1 : -1];
 #define SUMS_ADD(i, src) (i), FVM_SPLIT + (src), FVM_ADD, FVM_ST(i)
 static const uint8_t P_SUMS_ADD[] PROGMEM = {
@@ -698,7 +702,7 @@ calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32
     if (s == CALP_MAG) {
         return mag_poll(p, late, cal, out);
     }
-    calp_block_t *b = &p->blk;
+    calp_block_t *b = &p->u.st.blk;
     block_add(b->g_sum, gyr);
     block_add(b->a_sum, acc);
     b->n++;
@@ -707,9 +711,9 @@ calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32
     }
     const bool still = block_is_still(b);
     if (still) {
-        (void)fvm_run(P_SUMS_ADD, p->acc_sum, b->g_sum);
-        p->sum_n += b->n;
-        p->still_blocks++;
+        (void)fvm_run(P_SUMS_ADD, p->u.st.acc_sum, b->g_sum);
+        p->u.st.sum_n += b->n;
+        p->u.st.still_blocks++;
     }
     block_reset(b, now_ms);
     /* the gyro and the accelerometer alike: a moving block ends the still episode; one still
@@ -718,12 +722,12 @@ calp_event_t calp_feed(calp_t *p, const float acc[3], const float gyr[3], uint32
     const bool gyro = s == CALP_GYRO;
     calp_event_t ev = CALP_RUNNING;
     if (!still) {
-        if (gyro && p->still_blocks > 0u) {
+        if (gyro && p->u.st.still_blocks > 0u) {
             say_P(PSTR("Moved: restarting"));
         }
         sums_reset(p);
-    } else if (!p->prompted &&
-               p->still_blocks >= (gyro ? CALP_GYRO_STILL_MS : CALP_FACE_STILL_MS) /
+    } else if (!p->u.st.prompted &&
+               p->u.st.still_blocks >= (gyro ? CALP_GYRO_STILL_MS : CALP_FACE_STILL_MS) /
                                    CALP_BLOCK_MS) {
         ev = gyro ? gyro_done(p, cal, out) : accel_still(p, cal, out);
     }
