@@ -2,7 +2,8 @@
 # Memory: static RAM (.data + .bss + .noinit, from avr-size) plus the peak stack painted over the
 # worst path (sim/tests/stack/worst_path.scn under marg-sim --stack: the magnetometer's solve,
 # compass and calibration pages, the longest commands and MotionCal packets) leave at least
-# 256 of the ATmega328P's 2,048 bytes of SRAM free. Prints the figures.
+# 256 of the ATmega328P's 2,048 bytes of SRAM free, and together take at most 1,700. Prints the
+# figures.
 # usage: test_sim_stack.sh firmware.elf host_dir       (one PASS/FAIL line per check)
 elf=$1
 build=$(dirname "$(dirname "$elf")")
@@ -42,4 +43,14 @@ else
     else
         echo "FAIL $name: $left bytes free (the scenario must pass too)"
     fi
+fi
+
+# The orientation issue's budget: static RAM plus the worst path's peak stack at most 1,700
+# bytes of the 2,048.
+budget=1700
+name=test_sim_stack_static_plus_worst_path_within_${budget}_bytes
+if [ -n "$peak" ] && grep -q "^PASS " "$tmp/out" && [ $((static + peak)) -le "$budget" ]; then
+    echo "PASS $name ($((static + peak)) bytes)"
+else
+    echo "FAIL $name: static $static + peak ${peak:-?} bytes"
 fi
