@@ -64,7 +64,7 @@ typedef struct {
     uint32_t mag_changed_ms;
     uint32_t saturated_ms;
     uint32_t overflow_ms;
-    /* from have_sample to the end of rec[]: what app_sensors_restarted() clears at once */
+    /* from have_sample to the end of win[]: what app_sensors_restarted() clears at once */
     bool have_sample;          /**< a correction window of accelerometer and gyro is done */
     bool have_mag;             /**< the magnetometer has given a valid measurement */
     uint8_t win_n;
@@ -82,7 +82,6 @@ typedef struct {
     uint16_t rec_n;            /**< windows in rec[0..5] */
     uint8_t rec_mag_n;         /**< magnetometer samples in rec[6..8] */
     float rec[9];
-    mpu9250_raw_t raw;         /**< last sample, chip frames */
     /** Correction window: raw accelerometer and gyro sums over APP_WINDOW samples (integers:
      *  4 additions per sample). Their means, calibrated, feed the records, the gyro-only angles
      *  and the filter's correction; only the gyro's prediction runs at every sample.
@@ -97,6 +96,7 @@ typedef struct {
     float mag_ut[3];           /**< last field sample, body frame, calibrated */
     float mag_uncal_ut[3];     /**< last valid field, body frame, ASA applied, uncalibrated */
     float gyr_q[4];            /**< gyro-only attitude by integration (eqs. 11-12), q(body->NED) */
+    mpu9250_raw_t raw;         /**< last sample, chip frames */
     calib_t calib;             /**< in force (identity parts where not calibrated) */
     fusion_t fus;              /**< the fused attitude */
     calp_t calp;               /**< the running calibration procedure, if any */

@@ -30,6 +30,11 @@ typedef enum {
     FAULT_OVERFLOW     /**< mag: the AK8963's HOFL, the measurement is invalid */
 } fault_reason_t;
 
+/** The devices' names in the order of fault_dev_t, one list in flash ("i2c\0imu\0mag\0oled");
+ *  FAULT_NAME_IMU_P is also @boot's and info's key imu. */
+extern const char FAULT_DEVICE_NAMES[];
+#define FAULT_NAME_IMU_P (FAULT_DEVICE_NAMES + 4)
+
 typedef struct {
     uint8_t reason[FAULT_DEVICES];   /**< fault_reason_t per device, FAULT_NONE = fine */
 } fault_t;

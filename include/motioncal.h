@@ -13,11 +13,12 @@
 
 #define MOTIONCAL_PACKET_LEN 68u
 #define MOTIONCAL_TIMEOUT_MS 100u  /**< a packet not complete this long after its start is bad */
+#define MOTIONCAL_SIG0 117u       /**< the first byte of a packet's signature (117, 84) */
 
 typedef struct {
     uint8_t n;                   /**< bytes of the packet taken so far (0: idle) */
     uint16_t crc;
-    uint32_t start_ms;
+    uint16_t start_ms;           /**< low 16 bits of the time of its first byte */
     float v[10];                 /**< values 6..15 of the packet (the magnetometer's) */
 } motioncal_rx_t;
 
@@ -32,10 +33,11 @@ void motioncal_init(motioncal_rx_t *rx);
 
 /**
  * @brief Offer one received byte. A lone 117 is held back until the next byte shows whether a
- * packet starts (84); if not, @p held is set to 117 and the caller passes it on before the byte.
+ * packet starts (84); if not, @p held is set (else cleared) and the caller passes the 117
+ * (MOTIONCAL_SIG0) on before the byte.
  */
 motioncal_event_t motioncal_feed(motioncal_rx_t *rx, uint8_t byte, uint32_t now_ms,
-                                 int16_t *held);
+                                 bool *held);
 
 /** @brief A packet that stopped arriving: MOTIONCAL_BAD once its time-out has passed. */
 motioncal_event_t motioncal_poll(motioncal_rx_t *rx, uint32_t now_ms);

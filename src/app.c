@@ -27,8 +27,8 @@
 #define FW_VERSION "0.0.0"
 #endif
 
-/* The command words (app_run_line) in one flash list; four of them are also keys of info and
- * @boot and one a calibration word: W_* point into the list (each word stored once). */
+/* The command words (app_run_line) in one flash list; stream, rate, decl and cal are also keys
+ * of info and @boot: W_* point into the list (each word stored once). */
 #define CMDW_HELP "help\0"
 #define CMDW_INFO "info\0"
 #define CMDW_STREAM "stream\0"
@@ -39,6 +39,8 @@ static const char COMMANDS[] PROGMEM =
 #define COMMAND_COUNT 7u
 #define W_INFO (COMMANDS + sizeof(CMDW_HELP) - 1u)
 #define W_STREAM (W_INFO + sizeof(CMDW_INFO) - 1u)
+#define W_RATE (W_STREAM + sizeof(CMDW_STREAM) - 1u)
+#define W_DECL (W_RATE + sizeof("rate"))
 #define W_CAL (W_STREAM + sizeof(CMDW_STREAM CMDW_RATE_DECL_GYRO) - 1u)
 
 /* cal's second words; its first four start procedures */
@@ -50,7 +52,7 @@ static const char CAL_WORDS[] PROGMEM = CALW_GYRO_ACCEL "mag\0all\0abort\0show\0
 #define CAL_SHOW 5u
 #define CAL_CLEAR 6u
 
-/* gyro reset: also the command's usage; its second word is also @boot's key reset and the
+/* gyro reset: also the command's usage and reply; its second word is also @boot's key reset and the
  * list of gyro's one word (ended by an empty word) */
 static const char USAGE_GYRO[] PROGMEM = "gyro reset\0";
 #define W_RESET (USAGE_GYRO + 5)
@@ -120,7 +122,8 @@ static void gyro_constants(app_t *app)
     imu_gyro_body_dps(ONES, app->dev->cfg.gyro_fs, app->gyr_k);
     for (uint8_t i = 0u; i < 3u; i++) {
         app->gyr_k[i] *= half;
-        app->gyr_o[i] = -app->calib.gyro_bias_dps[i] * (half * (float)APP_PREDICT_N);
+        /* (the sign on the constant: the same product, bit for bit) */
+        app->gyr_o[i] = app->calib.gyro_bias_dps[i] * (-half * (float)APP_PREDICT_N);
     }
 }
 
@@ -169,20 +172,25 @@ void app_sensors_restarted(app_t *app)
     a->mag_fitted = mag;
     /* a magnetometer that answers again ends its fault; one that stopped answering has it */
     judge(app, FAULT_MAG, FAULT_NO_ANSWER, !mag, had_mag);
-    /* the windows, the prediction's sums and the record's, from the next sample on: win[],
-     * and the flags, counts and sums from have_sample to the end of rec[] (app.h) */
-    memset(app->win, 0, sizeof app->win);
+    /* the windows, the prediction's sums and the record's, from the next sample on: the
+     * flags, counts and sums from have_sample to the end of win[] (app.h) */
     memset(&a->have_sample, 0,
-           offsetof(app_t, rec) + sizeof app->rec - offsetof(app_t, have_sample));
+           offsetof(app_t, win) + sizeof app->win - offsetof(app_t, have_sample));
     fusion_reset(&app->fus);
     a->imu_changed_ms = a->mag_changed_ms = a->last_ms;
 }
 
-static void key_P(const char *key_P, const char *value_P)
+/* " <key>=" and (key_P) a value in flash: the keys of info and @boot */
+static NOINLINE void key(const char *key_P)
 {
     term_putc(' ');
     term_puts_P(key_P);
     term_putc('=');
+}
+
+static NOINLINE void key_P(const char *key_P, const char *value_P)
+{
+    key(key_P);
     term_puts_P(value_P);
 }
 
@@ -191,7 +199,7 @@ static void identity(const app_t *app, const char *event_P)
 {
     term_puts_P(event_P);
     term_puts_P(PSTR(" fw=" FW_VERSION));
-    key_P(PSTR("imu"), mpu9250_imu_name_P(app->dev->imu));
+    key_P(FAULT_NAME_IMU_P, mpu9250_imu_name_P(app->dev->imu));
     key_P(W_MAG, app_mag_name_P(app->mag_fitted));
     key_P(W_CAL, app_cal_name_P(app->cal));
 }
@@ -214,10 +222,10 @@ static void cmd_help(void)
 static void cmd_info(const app_t *app)
 {
     identity(app, PSTR("= info"));
-    term_puts_P(PSTR(" decl="));
+    key(W_DECL);
     term_fixed(app->calib.decl_deg, 2u);
     key_P(W_STREAM, cmd_list_word_P(STREAM_NAMES, (uint8_t)app->stream));
-    term_puts_P(PSTR(" rate="));
+    key(W_RATE);
     term_u32(app->rate_hz);
     term_eol();
 }
@@ -384,11 +392,15 @@ static void cmd_cal_show(const app_t *app)
     show(&app->calib, 0u);
 }
 
+/* the words after cal mag set; the end of the first, "set", with the rest is a list whose
+ * first word is "set" (cmd_cal) */
+static const char WHICH[] PROGMEM = "offset\0row1\0row2\0row3\0";
+#define W_SET (WHICH + 3)
+
 /* cal mag set offset|row1|row2|row3 <a> <b> <c>: results of MagMaster, Magneto, MotionCal ...
  * entered by hand, body frame, uT; calibrated = M (raw - offset). Each line is stored at once. */
 static void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
 {
-    static const char WHICH[] PROGMEM = "offset\0row1\0row2\0row3\0";
     const uint8_t which = cmd_word_index(WHICH, argv[3]);
     /* offset, then the rows: 12 floats one after the other */
     float *dst = (float *)(void *)next + CF(mag_offset_ut) + 3u * which;
@@ -434,7 +446,7 @@ static bool cmd_cal(app_t *app, uint8_t argc, char **argv)
             calp_start(&app->calp, (calp_sensor_t)(what + 1u), what == CAL_ALL, app->dev->asa,
                        app->last_ms);
         }
-    } else if (argc == 7u && w == 2u && cmd_word_index(PSTR("set\0"), argv[2]) == 0u) {
+    } else if (argc == 7u && w == 2u && cmd_word_index(W_SET, argv[2]) == 0u) {
         cmd_cal_mag_set(app, next, argv);
     } else if (what == CAL_SHOW) {
         cmd_cal_show(app);
@@ -479,7 +491,7 @@ static bool cmd_gyro(app_t *app, char **argv)
     }
     if (!missing(app, false)) {
         app->gyr_started = false;
-        line_P(PSTR("= gyro reset"));
+        line2_P(PSTR("= "), USAGE_GYRO);   /* "= gyro reset" */
     }
     return true;
 }
@@ -528,8 +540,9 @@ NOINLINE void app_run_line(app_t *app, char *line)
         return;
     }
     const uint8_t want = PGM_READ_U8(&COMMAND_ARGC[cmd]);
-    bool ok = (want == 0u || argc == want);
-    if (ok) {
+    bool ok = false;
+    if (want == 0u || argc == want) {
+        ok = true;
         switch (cmd) {
         case 0u:
             cmd_help();
@@ -647,10 +660,10 @@ void app_feed_byte(app_t *app, uint8_t byte)
     OPAQUE(a);
     const uint32_t now_ms = a->last_ms;
     a->rx_ms = (uint8_t)now_ms;
-    int16_t held;
+    bool held;
     const motioncal_event_t ev = motioncal_feed(&app->mc, byte, now_ms, &held);
-    if (held >= 0) {
-        feed_line(app, (uint8_t)held);
+    if (held) {
+        feed_line(app, MOTIONCAL_SIG0);
     }
     if (ev == MOTIONCAL_NOT_MINE) {
         feed_line(app, byte);
@@ -888,13 +901,10 @@ static NOINLINE int32_t round_scaled(float v, float k)
         uint32_t u;
     } b;
     b.f = v * k;
-    const bool neg = (b.u & 0x80000000u) != 0u;
     const uint32_t mag = b.u & 0x7FFFFFFFu;
-    if (mag > 0x4EEE6B28u) {            /* the bits of 2e9f */
-        if (mag > 0x7F800000u) {        /* NaN */
-            return 0;
-        }
-        return neg ? -2000000000L : 2000000000L;
+    if (mag > 0x4EEE6B28u) {            /* the bits of 2e9f (exact: 2e9 + 0.5 rounds to it) */
+        /* NaN: 0; else 2e9 with v's sign */
+        b.u = (mag > 0x7F800000u) ? 0u : ((b.u & 0x80000000u) | 0x4EEE6B28u);
     }
     /* + or - 0.5 with v's sign (-0 gives -0.5, truncated to 0 as well) */
     union {
@@ -1005,8 +1015,9 @@ NOINLINE void app_compass_view(const app_t *app, compass_view_t *view)
 
 /* angles: the fused attitude and the compass heading; sensors: each sensor alone, as in the
  * paper's experiments (eqs. 6-7, 11-12, 13-14) */
-static NOINLINE void record_angles(const app_t *app, bool sensors)
+static NOINLINE void record_angles(const app_t *app, stream_t stream)
 {
+    const bool sensors = (stream == STREAM_SENSORS);
     /* v[0..5] as the sensors record prints them; the fused angles take the gyro's place (only
      * one of the two is computed), so angles prints v[2..5] with its own labels */
     float v[6];
@@ -1062,7 +1073,7 @@ static NOINLINE void data_checks(app_t *app)
     SAVE_RUN("r14");   /* one run of saved registers: the shared prologue (status.h) */
     const uint32_t *t = &app->imu_changed_ms;   /* imu, mag changed; saturated; overflow */
     const uint32_t *other = t + 1;
-    uint8_t devices = app->mag_fitted ? 2u : 1u;
+    uint8_t devices = (uint8_t)(1u + app->mag_fitted);   /* (bool: 0 or 1) */
     OPAQUE(devices);   /* a loop (gcc would unroll its at most two rounds) */
     for (uint8_t d = 0u; d < devices; d++) {
         const fault_dev_t dev = (fault_dev_t)(FAULT_IMU + d);
@@ -1120,7 +1131,7 @@ void app_tick(app_t *app, uint32_t now_ms)
     if (app->line.untyped && (uint8_t)((uint8_t)now_ms - a->rx_ms) > APP_RX_SILENCE_MS) {
         if (app->mc.n == 1u) {
             app->mc.n = 0u;
-            feed_line(app, 117u);
+            feed_line(app, MOTIONCAL_SIG0);
         }
         feed_line(app, '\r');
     }
@@ -1130,15 +1141,15 @@ void app_tick(app_t *app, uint32_t now_ms)
         return;
     }
     uint32_t next = a->next_record_ms;
-    if ((int32_t)(now_ms - next) < 0) {
+    const uint32_t late = now_ms - next;   /* (below 2^31 when due) */
+    if ((int32_t)late < 0) {
         return;
     }
-    const uint32_t period = 1000u / a->rate_hz;
-    next += period;
-    if ((int32_t)(now_ms - next) >= 0) {
-        next = now_ms + period;  /* fell behind: restart the schedule */
+    const uint16_t period = 1000u / a->rate_hz;
+    if (late >= period) {
+        next = now_ms;  /* fell behind (the next one would be due now): restart the schedule */
     }
-    a->next_record_ms = next;
+    a->next_record_ms = next + period;
     /* the sums since the last record become its means (or the last values, if none came:
      * accel_mps2, gyro_dps and mag_ut are one run, as rec[] is); pointer walks (see rec_add) */
     float *r = a->rec;
@@ -1153,7 +1164,7 @@ void app_tick(app_t *app, uint32_t now_ms)
     /* (not STREAM_OFF here) */
     const stream_t stream = a->stream;
     if (stream <= STREAM_SENSORS) {
-        record_angles(app, stream == STREAM_SENSORS);
+        record_angles(app, stream);
     } else {
         record_nine(app, stream);
     }

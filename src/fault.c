@@ -9,7 +9,7 @@
 #include "term.h"
 
 /* In the order of fault_dev_t and fault_reason_t (from FAULT_SDA_LOW on). */
-static const char DEVICES[] PROGMEM = "i2c\0imu\0mag\0oled";
+const char FAULT_DEVICE_NAMES[] PROGMEM = "i2c\0imu\0mag\0oled";
 static const char REASONS[] PROGMEM =
     "sda-low\0no-answer\0stopped\0stuck\0saturated\0overflow";
 
@@ -17,7 +17,7 @@ static void head(fault_dev_t dev, const char *word_P)
 {
     term_puts_P(PSTR("@fault "));
     term_puts_P(word_P);
-    term_puts_P(cmd_list_word_P(DEVICES, (uint8_t)dev));
+    term_puts_P(cmd_list_word_P(FAULT_DEVICE_NAMES, (uint8_t)dev));
 }
 
 void fault_raise(fault_t *f, fault_dev_t dev, fault_reason_t reason)
@@ -47,7 +47,7 @@ const char *fault_first_P(const fault_t *f)
 {
     for (uint8_t d = 0u; d < FAULT_DEVICES; d++) {
         if (f->reason[d] != FAULT_NONE) {
-            return cmd_list_word_P(DEVICES, d);
+            return cmd_list_word_P(FAULT_DEVICE_NAMES, d);
         }
     }
     return 0;

@@ -5,7 +5,7 @@
 #include <string.h>
 #include "motioncal.h"
 
-#define SIG0 117u
+#define SIG0 MOTIONCAL_SIG0
 #define SIG1 84u
 /* motioncal_crc_step(0xFFFF, SIG0), the CRC once the first signature byte is in */
 #define CRC_AFTER_SIG0 0xA77Eu
@@ -33,15 +33,15 @@ void motioncal_init(motioncal_rx_t *rx)
 }
 
 motioncal_event_t motioncal_feed(motioncal_rx_t *rx, uint8_t byte, uint32_t now_ms,
-                                 int16_t *held)
+                                 bool *held)
 {
     OPAQUE(rx);
-    *held = -1;
+    *held = false;
     const uint8_t i = rx->n;
     if (i == 0u || (i == 1u && byte != SIG1)) {
         /* looking for the signature: a 117 held back is given back when no 84 follows it */
         if (i != 0u) {
-            *held = SIG0;
+            *held = true;
         }
         if (byte != SIG0) {
             rx->n = 0u;
@@ -49,7 +49,7 @@ motioncal_event_t motioncal_feed(motioncal_rx_t *rx, uint8_t byte, uint32_t now_
         }
         /* ... and a 117 (again) may start a packet */
         rx->n = 1u;
-        rx->start_ms = now_ms;
+        rx->start_ms = (uint16_t)now_ms;
         rx->crc = CRC_AFTER_SIG0;
         return MOTIONCAL_TAKEN;
     }
@@ -71,9 +71,11 @@ motioncal_event_t motioncal_feed(motioncal_rx_t *rx, uint8_t byte, uint32_t now_
     return (rx->crc == 0u) ? MOTIONCAL_GOOD : MOTIONCAL_BAD;
 }
 
+/* The time since the packet's start in 16 bits: exact up to 65 s, and the main loop polls
+ * every few ms (a packet cut short is reported once its time-out is just over). */
 motioncal_event_t motioncal_poll(motioncal_rx_t *rx, uint32_t now_ms)
 {
-    if (rx->n >= 2u && now_ms - rx->start_ms > MOTIONCAL_TIMEOUT_MS) {
+    if (rx->n >= 2u && (uint16_t)((uint16_t)now_ms - rx->start_ms) > MOTIONCAL_TIMEOUT_MS) {
         rx->n = 0u;
         return MOTIONCAL_BAD;
     }

@@ -48,15 +48,13 @@ NOINLINE float angles_wrap360(float deg)
      * resolution: the same angle) */
     for (;;) {
         const int32_t b = bits_of(deg);
-        float step;   /* one addition call: x - 360 is x + (-360), bit for bit */
+        float step = 360.0f;   /* one addition call: x - 360 is x + (-360), bit for bit */
         if (b >= BITS_360) {
-            step = -360.0f;
+            step = -step;
         } else if (b >= BITS_PRINTS_360) {
             return 0.0f;
-        } else if (b < 0 && b != INT32_MIN) {
-            step = 360.0f;   /* negative; -0 (INT32_MIN) stays, as -0 < 0 is false */
-        } else {
-            return deg;
+        } else if ((uint32_t)b <= 0x80000000u) {
+            return deg;   /* not negative; -0 (the bits 0x80000000) stays, as -0 < 0 is false */
         }
         deg += step;
     }
