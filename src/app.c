@@ -231,7 +231,7 @@ static void cmd_info(const app_t *app)
 }
 
 /* `! no-imu` / `! no-mag` (and true) when a sensor the command needs is not fitted. */
-static bool missing(const app_t *app, bool mag)
+static NOINLINE bool missing(const app_t *app, bool mag)
 {
     if (app->dev->imu == IMU_NONE) {
         line_P(PSTR("! no-imu no IMU"));
@@ -261,11 +261,11 @@ static bool cmd_stream(app_t *app, char **argv)
 
 static bool cmd_rate(app_t *app, char **argv)
 {
-    int32_t hz;   /* (set when the parse succeeds) */
-    if (!cmd_parse_i32(argv[1], APP_RATE_MIN_HZ, APP_RATE_MAX_HZ, &hz)) {
+    uint8_t hz;   /* (set when the parse succeeds) */
+    if (!cmd_parse_u8(argv[1], APP_RATE_MIN_HZ, APP_RATE_MAX_HZ, &hz)) {
         return false;
     }
-    app->rate_hz = (uint8_t)hz;
+    app->rate_hz = hz;
     term_puts_P(PSTR("= rate "));
     term_u32((uint32_t)hz);
     term_eol();
@@ -338,9 +338,10 @@ static void floats(const float *v, uint8_t n, uint8_t decimals)
     }
 }
 
-/* The lines of `cal show` after its status: per step a label, calib_t's floats from `first`
- * (its floats are one array: cal_store.c checks the layout), and how the step ends (a source
- * and the end of the line, the end of the line, or nothing). The last is also decl's answer. */
+/* The lines of `cal show` after its status: per step a label, calib_t's floats from its byte
+ * `first` (its floats are one array: cal_store.c checks the layout), and how the step ends (a
+ * source and the end of the line, the end of the line, or nothing). The last is also decl's
+ * answer. */
 #define SHOW_EOL 0x80u
 typedef struct {
     const char *label_P;
@@ -357,14 +358,15 @@ static const char SHOW_MAG[] PROGMEM = "= cal mag offset=";
 static const char SHOW_FIELD[] PROGMEM = " field=";
 static const char SHOW_DECL[] PROGMEM = "= decl ";
 #define CF(m) ((uint8_t)(offsetof(calib_t, m) / sizeof(float)))
+#define CB(m) ((uint8_t)offsetof(calib_t, m))
 static const show_step_t SHOW[] PROGMEM = {
-    { SHOW_GYRO, CF(gyro_bias_dps), 3u, 3u, CALIB_HAS_GYRO },
-    { SHOW_ACCEL, CF(accel_offset_mps2), 3u, 4u, 0u },
-    { SHOW_MATRIX, CF(accel_m), 9u, 4u, CALIB_HAS_ACCEL },
-    { SHOW_MAG, CF(mag_offset_ut), 3u, 3u, 0u },
-    { SHOW_MATRIX, CF(mag_m), 9u, 4u, 0u },
-    { SHOW_FIELD, CF(mag_field_ut), 1u, 2u, CALIB_HAS_MAG },
-    { SHOW_DECL, CF(decl_deg), 1u, 2u, SHOW_EOL },
+    { SHOW_GYRO, CB(gyro_bias_dps), 3u, 3u, CALIB_HAS_GYRO },
+    { SHOW_ACCEL, CB(accel_offset_mps2), 3u, 4u, 0u },
+    { SHOW_MATRIX, CB(accel_m), 9u, 4u, CALIB_HAS_ACCEL },
+    { SHOW_MAG, CB(mag_offset_ut), 3u, 3u, 0u },
+    { SHOW_MATRIX, CB(mag_m), 9u, 4u, 0u },
+    { SHOW_FIELD, CB(mag_field_ut), 1u, 2u, CALIB_HAS_MAG },
+    { SHOW_DECL, CB(decl_deg), 1u, 2u, SHOW_EOL },
 };
 #define SHOW_STEPS 7u
 #define SHOW_DECL_STEP 6u
@@ -375,7 +377,7 @@ static NOINLINE void show(const calib_t *c, uint8_t step)
         show_step_t s;
         memcpy_P(&s, &SHOW[step], sizeof s);
         term_puts_P(s.label_P);
-        floats((const float *)(const void *)c + s.first, s.n, s.decimals);
+        floats((const float *)(const void *)((const uint8_t *)c + s.first), s.n, s.decimals);
         if (s.end != 0u) {
             if (s.end != SHOW_EOL) {
                 term_puts_P(PSTR(" source="));
@@ -404,11 +406,13 @@ static void cmd_cal_mag_set(app_t *app, calib_t *next, char **argv)
     const uint8_t which = cmd_word_index(WHICH, argv[3]);
     /* offset, then the rows: 12 floats one after the other */
     float *dst = (float *)(void *)next + CF(mag_offset_ut) + 3u * which;
-    bool ok = which < 4u;
-    for (uint8_t i = 0u; ok && i < 3u; i++) {
-        ok = cmd_parse_float(argv[4u + i], 1000.0f, &dst[i]);
+    uint8_t i = 0u;
+    if (which < 4u) {
+        while (i < 3u && cmd_parse_float(argv[4u + i], 1000.0f, &dst[i])) {
+            i++;
+        }
     }
-    if (!ok) {
+    if (i != 3u) {
         bad_argument(PSTR("offset|row1|row2|row3 a b c"));
         return;
     }
@@ -875,10 +879,10 @@ NOINLINE void app_on_sample(app_t *app, const mpu9250_raw_t *raw, uint32_t now_m
     PROFILE_MARK(PROFILE_SAMPLE | PROFILE_END);
 }
 
-/* A record's field separator (none before the first) and its label, if it has one. */
-static NOINLINE void field(const char *label_P, bool first)
+/* A record's field separator (none before the first, n == 0) and its label, if it has one. */
+static NOINLINE void field(const char *label_P, uint8_t n)
 {
-    if (!first) {
+    if (n != 0u) {
         term_putc(',');
     }
     if (label_P != 0) {
@@ -939,7 +943,7 @@ static NOINLINE void record_nine(const app_t *app, stream_t stream)
         if (i == 3u) {
             src = app->raw.gyro;
         }
-        field(mc ? 0 : cmd_list_word_P(LABELS_9, i), i == 0u);
+        field(mc ? 0 : cmd_list_word_P(LABELS_9, i), i);
         if (stream == STREAM_CAL) {
             term_fixed(app->rec[i], (i < 3u) ? 3u : 2u);
         } else {
@@ -1031,7 +1035,7 @@ static NOINLINE void record_angles(const app_t *app, stream_t stream)
     const uint8_t first = sensors ? 0u : 2u;
     const uint8_t skip = sensors ? 0u : ANGLE_PREFIX;
     for (uint8_t i = first; i < 6u; i++) {
-        field(cmd_list_word_P(ANGLE_LABELS, i) + skip, i == first);
+        field(cmd_list_word_P(ANGLE_LABELS, i) + skip, (uint8_t)(i - first));
         term_fixed(v[i], 2u);
     }
     term_eol();

@@ -64,6 +64,34 @@ bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out)
     return true;
 }
 
+bool cmd_parse_u8(const char *s, uint8_t lo, uint8_t hi, uint8_t *out)
+{
+    const bool neg = (*s == '-');
+    /* exact while it is at most hi; past hi it grows no more (the word is refused either way),
+     * so 16 bits hold it: at most 255 * 10 + 9 */
+    uint16_t v = 0u;
+    uint8_t digits = 0u;
+    if (neg || *s == '+') {
+        s++;
+    }
+    for (; *s != '\0'; s++) {
+        const uint8_t d = (uint8_t)(*s - '0');   /* not a digit: above 9 */
+        if (d > 9u || digits >= 9u) {
+            return false;
+        }
+        if (v <= hi) {
+            v = (uint16_t)(v * 10u + d);
+        }
+        digits++;
+    }
+    /* a sign on anything but zero: below 0, below lo */
+    if (digits == 0u || (neg && v != 0u) || v < lo || v > hi) {
+        return false;
+    }
+    *out = (uint8_t)v;
+    return true;
+}
+
 bool cmd_parse_float(const char *s, float limit, float *out)
 {
     /* sign, digits, optional point and digits: at most 9 significant digits are kept, so the
