@@ -662,6 +662,53 @@ static void test_cmd_parse_numbers_strictly(void)
     CHECK(!cmd_parse_i32("+", 1, 100, &n));
 }
 
+/* rate's 8-bit parser accepts exactly the words of the 32-bit one, with the same value: every
+ * word of up to 5 characters over "0159+-a", and some longer ones, for several ranges */
+static void test_cmd_parse_u8_agrees_with_i32(void)
+{
+    static const char alphabet[] = "0159+-a";
+    static const char *const longer[] = { "000000100", "0000000100", "255", "256", "999999999",
+                                          "1000000000", "+100", "-0", "100 ", "" };
+    static const uint8_t ranges[][2] = { { 1u, 100u }, { 0u, 255u }, { 0u, 0u }, { 5u, 9u },
+                                         { 2u, 15u }, { 100u, 100u } };
+    char w[8];
+    int bad = 0;
+    for (size_t r = 0u; r < sizeof ranges / sizeof ranges[0]; r++) {
+        const uint8_t lo = ranges[r][0], hi = ranges[r][1];
+        for (long code = 0; code < 7L * 7L * 7L * 7L * 7L * 8L; code++) {
+            /* length 0..5, then the characters */
+            long c = code;
+            const int len = (int)(c % 6);
+            c /= 6;
+            for (int i = 0; i < len; i++) {
+                w[i] = alphabet[c % 7];
+                c /= 7;
+            }
+            w[len] = '\0';
+            int32_t n32 = -1;
+            uint8_t n8 = 0xAAu;
+            const bool a = cmd_parse_i32(w, lo, hi, &n32);
+            const bool b = cmd_parse_u8(w, lo, hi, &n8);
+            if (a != b || (a && n32 != (int32_t)n8)) {
+                bad++;
+            }
+        }
+        for (size_t i = 0u; i < sizeof longer / sizeof longer[0]; i++) {
+            int32_t n32 = -1;
+            uint8_t n8 = 0xAAu;
+            const bool a = cmd_parse_i32(longer[i], lo, hi, &n32);
+            const bool b = cmd_parse_u8(longer[i], lo, hi, &n8);
+            if (a != b || (a && n32 != (int32_t)n8)) {
+                bad++;
+            }
+        }
+    }
+    CHECK_EQ_INT(bad, 0);
+    uint8_t v = 0u;
+    CHECK(cmd_parse_u8("100", 1u, 100u, &v) && v == 100u);
+    CHECK(!cmd_parse_u8("101", 1u, 100u, &v));
+}
+
 int main(void)
 {
     RUN(test_app_boot_line_has_every_field);
@@ -688,5 +735,6 @@ int main(void)
     RUN(test_app_compass_view_follows_the_attitude_and_status);
     RUN(test_line_reader_random_bytes_never_overflow);
     RUN(test_cmd_parse_numbers_strictly);
+    RUN(test_cmd_parse_u8_agrees_with_i32);
     return unit_summary();
 }
