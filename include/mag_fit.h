@@ -109,7 +109,8 @@ typedef struct {
     /* The work arrays: while the sums are converted (one float per sum, sum / (n s^deg)) each
        float lands at its place in mag_fit.c's table POS, within mom, s and u.l, where the
        Cholesky factor is not yet written and no unread sum lies; mom[0..8] keep the moments of
-       x y z xx xy xz yy yz zz until the covariance. */
+       x y z xx xy xz yy yz zz until the covariance, mom[9] the constant's (1) from the
+       conversion's end. */
     float mom[12];
     float s;           /**< scale of the normalised coordinates, counts */
     union {

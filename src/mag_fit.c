@@ -52,12 +52,21 @@
 /* Size matters more than speed here: keep the shared helpers out of line. KEEP_PTR also stops
  * gcc -flto from cloning a function for the firmware's one solver (a ".constprop" clone turns
  * every field access into a 4-byte absolute lds/sts instead of a 2-byte ldd/std); where the
- * fields lie beyond that reach anyway (load_step()), plain NOINLINE is smaller. */
+ * fields lie beyond that reach anyway (load_step(): h.nm through an OPAQUE pointer instead),
+ * plain NOINLINE is smaller. */
 #if defined(__GNUC__)
 #define NOINLINE __attribute__((noinline))
 #else
 #define NOINLINE
 #endif
+
+/* A pointer gcc may not take for a known address (short loads and stores through it). */
+#if defined(__GNUC__) && defined(__AVR__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
+
 #if defined(__GNUC__)
 #define ALWAYS_INLINE __attribute__((always_inline)) inline
 #else
@@ -131,10 +140,10 @@ enum {
 #define L_E2 54u
 
 /* The 10 x 10 moment matrix of the regressors (x^2 y^2 z^2 xy xz yz x y z 1), packed lower
- * triangle: where each product's moment lies in the work arrays (POS of its sum), 0xFF for the
+ * triangle: where each product's moment lies in the work arrays (POS of its sum), mom[9] for the
  * constant. The unknowns of the plain monomials are a b c 2d 2e 2f 2g 2h 2i: scaling the
  * columns changes neither the solution nor the pivot ratios. */
-#define MOM_ONE 0xFFu
+#define MOM_ONE 9u /* mom[9], set to 1 when the conversion ends */
 static const uint8_t MOMENT[55] PROGMEM = {
     38u, 44u, 59u, 53u, 63u, 66u, 41u, 50u, 54u, 44u, 42u, 52u, 56u,
     47u, 53u, 47u, 60u, 64u, 52u, 54u, 63u, 18u, 32u, 39u, 27u, 33u,
@@ -706,6 +715,13 @@ static bool shift_step(mag_fit_solver_t *sv)
     return false;
 }
 
+/* The conversion's end (bank a the work arrays, bank b h.nm.s): s = h.nm.s over sum 6, and the
+ * constant's moment 1 into mom[9] (MOM_ONE) over sum 4; both sums are read by then. */
+typedef char mag_fit_load_end_check[(RW(s) < FVM_SPLIT && RW(mom[MOM_ONE]) == MOM_ONE) ? 1 : -1];
+static const uint8_t P_LOAD_END[] PROGMEM = {
+    FVM_SPLIT, FVM_ST(RW(s)), FVM_K_1, FVM_ST(MOM_ONE), FVM_END
+};
+
 /* Conversion step: the moments sum / (n s^deg) of LOAD_OPS sums into the work arrays (POS),
  * slots 33 .. 9, then 0 .. 8: a float never lands on an unread sum where the solver overlays
  * them, and those are spent then (samples stay refused). First the normalisation, over the
@@ -713,17 +729,18 @@ static bool shift_step(mag_fit_solver_t *sv)
 static NOINLINE void load_step(mag_fit_solver_t *sv, uint8_t idx)
 {
     mag_fit_t *fit = sv->fit;
+    float *inv = sv->h.nm.inv;
+    OPAQUE(inv); /* short stores through one pointer instead of absolute ones */
     if (idx == 0u) {
         if ((uintptr_t)sv - (uintptr_t)fit < sizeof *fit) {
             fit->solving = 2u;
         }
         const uint16_t range = sv->h.sh.range;
-        sv->h.nm.inv[0] = (float)fit->n;
-        sv->h.nm.s = (float)range;
-        (void)fvm_run(P_INV, sv->h.nm.inv, sv->h.nm.inv);
+        inv[I_INV] = (float)fit->n;
+        inv[I_S] = (float)range;
+        (void)fvm_run(P_INV, inv, inv);
     }
     float *w0 = work(sv);
-    const float *inv = sv->h.nm.inv;
     uint8_t i = (uint8_t)(idx * LOAD_OPS);
     for (uint8_t c = LOAD_OPS; c != 0u && i < MAG_FIT_NSUM; c--, i++) {
         const uint8_t k = (i < POS_HIGH) ? (uint8_t)(MAG_FIT_NSUM - 1u - i) :
@@ -732,7 +749,7 @@ static NOINLINE void load_step(mag_fit_solver_t *sv, uint8_t idx)
         *(w0 + PGM_READ_U8(&POS[k])) = (float)*(fit->s + k) * *ik;
     }
     if (i == MAG_FIT_NSUM) {
-        sv->s = sv->h.nm.s; /* over sum 6, read now */
+        (void)fvm_run(P_LOAD_END, w0, inv + I_S);
     }
 }
 
@@ -779,7 +796,7 @@ KEEP_PTR mag_fit_status_t mag_fit_solve_step(mag_fit_solver_t *sv)
         sc[CH_INV] = 1.0f;
         for (uint8_t i = j; i < 10u; i++) {
             const uint8_t e = PGM_READ_U8(&MOMENT[t + j]);
-            const float mij = (e == MOM_ONE) ? 1.0f : *(w0 + e);
+            const float mij = *(w0 + e);
             sc[CH_M] = mij;
             sc[CH_X] = mij - mag_fit_dot(li - j, lj, j, 1u, 1u);
             if (i == j && j < 9u && fvm_run(P_PIVOT, sc, sc) == 0u) {
