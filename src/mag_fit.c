@@ -353,6 +353,17 @@ uint32_t mag_fit_count(const mag_fit_t *fit)
 
 /* *s += a b, the 32 x 32 -> 64 multiply-accumulate (libgcc's __mulsidi3), written once in
  * mag_fit_add()'s loop: inlined there, about 56 bytes less than the call (and faster). */
+/* (float)v from its two 32-bit halves, hi 2^32 + lo, without libgcc's 64-bit conversion
+ * (about 160 bytes of code on the AVR). Two roundings instead of one: within 1.5 units in the
+ * last place of the exact conversion, the same bits on the AVR and the host (the 32-bit
+ * conversions, the product by a power of two and the sum are exact-rounded alike). */
+static NOINLINE float i64_to_float(const int64_t *v)
+{
+    uint32_t w[2];   /* little-endian (mul_sub() needs it too): w[1] the high half */
+    memcpy(w, v, sizeof w);
+    return (float)(int32_t)w[1] * 4294967296.0f + (float)w[0];
+}
+
 static ALWAYS_INLINE void mac(int64_t *s, int32_t a, int32_t b)
 {
     *s += (int64_t)a * b;
@@ -746,7 +757,7 @@ static NOINLINE void load_step(mag_fit_solver_t *sv, uint8_t idx)
         const uint8_t k = (i < POS_HIGH) ? (uint8_t)(MAG_FIT_NSUM - 1u - i) :
                                            (uint8_t)(i - POS_HIGH);
         const float *ik = inv + 1u + (k >= 3u) + (k >= 9u) + (k >= 19u); /* 1 / (n s^deg) */
-        *(w0 + PGM_READ_U8(&POS[k])) = (float)*(fit->s + k) * *ik;
+        *(w0 + PGM_READ_U8(&POS[k])) = i64_to_float(fit->s + k) * *ik;
     }
     if (i == MAG_FIT_NSUM) {
         (void)fvm_run(P_LOAD_END, w0, inv + I_S);
