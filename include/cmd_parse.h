@@ -16,11 +16,9 @@
  */
 uint8_t cmd_split(char *line, char *words[CMD_MAX_WORDS]);
 
-/** @brief Whole-word decimal integer in [lo, hi] (at most 9 digits); nothing else accepted. */
-bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out);
-
-/** @brief cmd_parse_i32() for a range within 0..255 (rate's): the same words accepted, in
- *  16-bit arithmetic. */
+/** @brief Whole-word decimal integer in [lo, hi], a range within 0..255 (rate's): an optional
+ *  sign and 1 to 9 digits, nothing else accepted (16-bit arithmetic: the value stops growing
+ *  once it is past hi). */
 bool cmd_parse_u8(const char *s, uint8_t lo, uint8_t hi, uint8_t *out);
 
 /**

@@ -35,35 +35,6 @@ uint8_t cmd_split(char *line, char *words[CMD_MAX_WORDS])
     return n;
 }
 
-bool cmd_parse_i32(const char *s, int32_t lo, int32_t hi, int32_t *out)
-{
-    const bool neg = (*s == '-');
-    int32_t v = 0;
-    uint8_t digits = 0u;
-    if (neg || *s == '+') {
-        s++;
-    }
-    for (; *s != '\0'; s++) {
-        const uint8_t d = (uint8_t)(*s - '0');   /* not a digit: above 9 */
-        if (d > 9u || digits >= 9u) {
-            return false;
-        }
-        v = v * 10 + (int32_t)d;
-        digits++;
-    }
-    if (digits == 0u) {
-        return false;
-    }
-    if (neg) {
-        v = -v;
-    }
-    if (v < lo || v > hi) {
-        return false;
-    }
-    *out = v;
-    return true;
-}
-
 bool cmd_parse_u8(const char *s, uint8_t lo, uint8_t hi, uint8_t *out)
 {
     const bool neg = (*s == '-');

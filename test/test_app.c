@@ -4,6 +4,7 @@
  * records (PROTOCOL.md).
  */
 #include <stdlib.h>
+#include <string.h>
 #include "app.h"
 #include "cmd_parse.h"
 #include "line_reader.h"
@@ -645,7 +646,6 @@ static void test_line_reader_random_bytes_never_overflow(void)
 static void test_cmd_parse_numbers_strictly(void)
 {
     float v = 0.0f;
-    int32_t n = 0;
     CHECK(cmd_parse_float("12.5", 100.0f, &v) && v == 12.5f);
     CHECK(cmd_parse_float("-.5", 100.0f, &v) && v == -0.5f);
     CHECK(!cmd_parse_float("1e1", 100.0f, &v));   /* no exponents */
@@ -657,14 +657,31 @@ static void test_cmd_parse_numbers_strictly(void)
     CHECK(!cmd_parse_float("", 100.0f, &v));
     CHECK(cmd_parse_float("0.0000000000000000000000000000001", 1.0f, &v));
     CHECK(cmd_parse_float("123456789012345678901234567890", 1e30f, &v) && v > 1e29f);
-    CHECK(cmd_parse_i32("100", 1, 100, &n) && n == 100);
-    CHECK(!cmd_parse_i32("99999999999", 1, 100, &n));
-    CHECK(!cmd_parse_i32("+", 1, 100, &n));
 }
 
-/* rate's 8-bit parser accepts exactly the words of the 32-bit one, with the same value: every
- * word of up to 5 characters over "0159+-a", and some longer ones, for several ranges */
-static void test_cmd_parse_u8_agrees_with_i32(void)
+/* The integer rule as PROTOCOL.md's commands take it, written out plainly for the test: an
+ * optional sign, 1 to 9 digits, nothing else, the value within [lo, hi]. */
+static bool reference_int(const char *s, long lo, long hi, long *value)
+{
+    const bool neg = (*s == '-');
+    if (neg || *s == '+') {
+        s++;
+    }
+    const size_t n = strlen(s);
+    if (n == 0u || n > 9u || strspn(s, "0123456789") != n) {
+        return false;
+    }
+    const long v = neg ? -strtol(s, NULL, 10) : strtol(s, NULL, 10);
+    if (v < lo || v > hi) {
+        return false;
+    }
+    *value = v;
+    return true;
+}
+
+/* rate's 8-bit parser accepts exactly the words of the rule, with their value: every word of up
+ * to 5 characters over "0159+-a", and some longer ones, for several ranges */
+static void test_cmd_parse_u8_takes_exactly_the_integers_of_the_rule(void)
 {
     static const char alphabet[] = "0159+-a";
     static const char *const longer[] = { "000000100", "0000000100", "255", "256", "999999999",
@@ -685,20 +702,20 @@ static void test_cmd_parse_u8_agrees_with_i32(void)
                 c /= 7;
             }
             w[len] = '\0';
-            int32_t n32 = -1;
+            long n32 = -1;
             uint8_t n8 = 0xAAu;
-            const bool a = cmd_parse_i32(w, lo, hi, &n32);
+            const bool a = reference_int(w, lo, hi, &n32);
             const bool b = cmd_parse_u8(w, lo, hi, &n8);
-            if (a != b || (a && n32 != (int32_t)n8)) {
+            if (a != b || (a && n32 != (long)n8)) {
                 bad++;
             }
         }
         for (size_t i = 0u; i < sizeof longer / sizeof longer[0]; i++) {
-            int32_t n32 = -1;
+            long n32 = -1;
             uint8_t n8 = 0xAAu;
-            const bool a = cmd_parse_i32(longer[i], lo, hi, &n32);
+            const bool a = reference_int(longer[i], lo, hi, &n32);
             const bool b = cmd_parse_u8(longer[i], lo, hi, &n8);
-            if (a != b || (a && n32 != (int32_t)n8)) {
+            if (a != b || (a && n32 != (long)n8)) {
                 bad++;
             }
         }
@@ -735,6 +752,6 @@ int main(void)
     RUN(test_app_compass_view_follows_the_attitude_and_status);
     RUN(test_line_reader_random_bytes_never_overflow);
     RUN(test_cmd_parse_numbers_strictly);
-    RUN(test_cmd_parse_u8_agrees_with_i32);
+    RUN(test_cmd_parse_u8_takes_exactly_the_integers_of_the_rule);
     return unit_summary();
 }
