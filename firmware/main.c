@@ -26,6 +26,7 @@
 #include "twi.h"
 #include "uart.h"
 #include "wdt.h"
+#include "status.h"
 
 /* Tells simavr the MCU and clock (SIMAVR.md "Building against it"); kept out of flash by the
  * linker script's .mmcu section address. */
@@ -126,14 +127,6 @@ typedef struct {
 } reader_t;
 
 static reader_t reader;
-
-/* A pointer gcc may not take for a known address (src/cal_proc.c): the reader's fields through
- * it are 2-byte ldd/std instead of 4-byte lds/sts at the global's address. */
-#if defined(__GNUC__) && defined(__AVR__)
-#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
-#else
-#define OPAQUE(ptr) ((void)0)
-#endif
 
 /* The mag comparison in reader_done() reads the AK8963's little-endian bytes as int16_t. */
 #if __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__

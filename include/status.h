@@ -31,6 +31,16 @@ typedef int8_t status_t;
 #define NOINLINE
 #endif
 
+/* A pointer gcc may not take for a known address: with -flto it otherwise propagates the
+ * address of the firmware's one instance of a struct into a function (inlined, or with one
+ * caller) and every field access becomes a 4-byte absolute lds/sts instead of a 2-byte ldd/std
+ * from a pointer. OPAQUE(p) costs no code. */
+#if defined(__AVR__) && defined(__GNUC__)
+#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
+#else
+#define OPAQUE(ptr) ((void)0)
+#endif
+
 /* avr-gcc 5 (-mcall-prologues) saves and restores a function's call-saved registers with the
  * shared __prologue_saves__ / __epilogue_restores__ only when the registers it uses form one
  * run that ends at r29; a function that leaves a gap in the run pushes and pops each of them

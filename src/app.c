@@ -14,14 +14,7 @@
 #include "profile.h"
 #include "sensor_angles.h"
 #include "term.h"
-
-/* A pointer gcc may not take for a known address (see src/cal_proc.c): through it a field is
- * a 2-byte ldd/std instead of a 4-byte lds/sts at the global's address. */
-#if defined(__GNUC__) && defined(__AVR__)
-#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
-#else
-#define OPAQUE(ptr) ((void)0)
-#endif
+#include "status.h"
 
 #ifndef FW_VERSION
 #define FW_VERSION "0.0.0"

@@ -15,15 +15,6 @@
 #include "profile.h"
 #include "term.h"
 
-/* A pointer gcc may not take for a known address: with -flto it otherwise propagates the
- * address of the firmware's one calp_t into a function (inlined or with one caller, no clone
- * needed) and every access becomes a 4-byte absolute lds/sts instead of a 2-byte ldd/std. */
-#if defined(__GNUC__) && defined(__AVR__)
-#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
-#else
-#define OPAQUE(ptr) ((void)0)
-#endif
-
 /* The magnetometer part of calib_t and a fit result share a layout: offset/centre, matrix,
  * field strength, 13 floats one after the other. */
 #define MAG_FLOATS 13u

@@ -3,14 +3,7 @@
  * @brief Line assembly with a hard length limit.
  */
 #include "line_reader.h"
-
-/* A pointer gcc may not take for a known address: with -flto it otherwise binds the firmware's
- * one reader and every field access becomes a 4-byte lds/sts instead of a 2-byte ldd/std. */
-#if defined(__GNUC__) && defined(__AVR__)
-#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
-#else
-#define OPAQUE(ptr) ((void)0)
-#endif
+#include "status.h"
 
 void line_reader_init(line_reader_t *lr)
 {

@@ -48,6 +48,7 @@
 
 #include "fvm.h"
 #include "pgm.h"
+#include "status.h"
 
 /* Size matters more than speed here: keep the shared helpers out of line. KEEP_PTR also stops
  * gcc -flto from cloning a function for the firmware's one solver (a ".constprop" clone turns
@@ -58,13 +59,6 @@
 #define NOINLINE __attribute__((noinline))
 #else
 #define NOINLINE
-#endif
-
-/* A pointer gcc may not take for a known address (short loads and stores through it). */
-#if defined(__GNUC__) && defined(__AVR__)
-#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
-#else
-#define OPAQUE(ptr) ((void)0)
 #endif
 
 #if defined(__GNUC__)

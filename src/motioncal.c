@@ -4,19 +4,12 @@
  */
 #include <string.h>
 #include "motioncal.h"
+#include "status.h"
 
 #define SIG0 MOTIONCAL_SIG0
 #define SIG1 84u
 /* motioncal_crc_step(0xFFFF, SIG0), the CRC once the first signature byte is in */
 #define CRC_AFTER_SIG0 0xA77Eu
-
-/* A pointer gcc may not take for a known address: with -flto it otherwise binds the firmware's
- * one receiver and every field access becomes a 4-byte lds/sts instead of a 2-byte ldd/std. */
-#if defined(__GNUC__) && defined(__AVR__)
-#define OPAQUE(ptr) __asm__("" : "+r"(ptr))
-#else
-#define OPAQUE(ptr) ((void)0)
-#endif
 
 uint16_t motioncal_crc_step(uint16_t crc, uint8_t byte)
 {
