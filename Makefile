@@ -51,10 +51,6 @@ all: firmware
 firmware: deps-build
 	@$(MAKE) --no-print-directory $(HEX) size
 
-$(AVR_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
-	@mkdir -p $(dir $@)
-	$(AVR_CC) $(AVR_CFLAGS) -c $< -o $@
-
 # Two links: the first (in the compiler's order) tells tools/link_order.py every function's size
 # and every call and jump between them; the second places the functions in the order it finds,
 # where most calls and jumps reach their target in the 2-byte relative form (README "Size").
@@ -73,8 +69,19 @@ define ordered_link
 	$(AVR_CC) $(AVR_LDFLAGS) -Wl,-T,$(1)/marg.ld $(2) -o $(3) -lm
 endef
 
-$(ELF): $(AVR_OBJ) tools/link_order.py $(LINK_SEARCH)
-	$(call ordered_link,$(AVR_DIR),$(AVR_OBJ),$@)
+# $(call avr_build,dir,defines): every source compiled with the defines into dir, and
+# dir/marg.elf from them by the two links. Three builds: the image that is flashed, the hang
+# test's and the one make bench profiles.
+define avr_build
+$(1)/%.o: %.c $$(wildcard include/*.h firmware/*.h src/*.h)
+	@mkdir -p $$(dir $$@)
+	$$(AVR_CC) $$(AVR_CFLAGS) $(2) -c $$< -o $$@
+
+$(1)/marg.elf: $$(patsubst %.c,$(1)/%.o,$$(CORE_SRC) $$(FW_SRC)) tools/link_order.py $$(LINK_SEARCH)
+	$$(call ordered_link,$(1),$$(filter %.o,$$^),$$@)
+endef
+
+$(eval $(call avr_build,$(AVR_DIR),))
 
 $(HEX): $(ELF)
 	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
@@ -84,28 +91,14 @@ $(HEX): $(ELF)
 # that the watchdog must reset the chip. The normal image does not contain it.
 HANG_DIR    := $(BUILD)/avr-hang
 HANG_ELF    := $(HANG_DIR)/marg.elf
-HANG_OBJ    := $(patsubst %.c,$(HANG_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
-
-$(HANG_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
-	@mkdir -p $(dir $@)
-	$(AVR_CC) $(AVR_CFLAGS) -DMARG_TEST_HANG -c $< -o $@
-
-$(HANG_ELF): $(HANG_OBJ)
-	$(AVR_CC) $(AVR_LDFLAGS) $^ -o $@ -lm
+$(eval $(call avr_build,$(HANG_DIR),-DMARG_TEST_HANG))
 
 # The build that make bench profiles: the same sources with MARG_PROFILE, which turns on the
 # cycle markers of include/profile.h (an OUT instruction each, 110 bytes in all, not in the
-# image that is flashed), linked the same way.
+# image that is flashed).
 PROF_DIR    := $(BUILD)/avr-prof
 PROF_ELF    := $(PROF_DIR)/marg.elf
-PROF_OBJ    := $(patsubst %.c,$(PROF_DIR)/%.o,$(CORE_SRC) $(FW_SRC))
-
-$(PROF_DIR)/%.o: %.c $(wildcard include/*.h firmware/*.h src/*.h)
-	@mkdir -p $(dir $@)
-	$(AVR_CC) $(AVR_CFLAGS) -DMARG_PROFILE -c $< -o $@
-
-$(PROF_ELF): $(PROF_OBJ) tools/link_order.py $(LINK_SEARCH)
-	$(call ordered_link,$(PROF_DIR),$(PROF_OBJ),$@)
+$(eval $(call avr_build,$(PROF_DIR),-DMARG_PROFILE))
 
 hang-build: deps-build
 	@$(MAKE) --no-print-directory $(HANG_ELF)
