@@ -94,8 +94,8 @@ HANG_ELF    := $(HANG_DIR)/marg.elf
 $(eval $(call avr_build,$(HANG_DIR),-DMARG_TEST_HANG))
 
 # The build that make bench profiles: the same sources with MARG_PROFILE, which turns on the
-# cycle markers of include/profile.h (an OUT instruction each, 110 bytes in all, not in the
-# image that is flashed).
+# cycle markers of include/profile.h (an OUT instruction each, not in the image that is
+# flashed; make bench prints the two sizes).
 PROF_DIR    := $(BUILD)/avr-prof
 PROF_ELF    := $(PROF_DIR)/marg.elf
 $(eval $(call avr_build,$(PROF_DIR),-DMARG_PROFILE))

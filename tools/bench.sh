@@ -60,6 +60,7 @@ stage() { awk -v m="$1" '$2==m {print $3, $4, $6}' "$tmp/run"; }
     echo "marg-firmware benchmark (ATmega328P at 16 MHz; cycles from simavr, exact)"
     echo
     printf "%-52s %s\n" "flash (text + data)" "$flash of 32256 bytes"
+    printf "%-52s %s\n" "  the profiled build, with the cycle markers" "$(avr-size -A "$prof" | awk '$1==".text"{t=$2} $1==".data"{d=$2} END{print t+d}') bytes"
     printf "%-52s %s\n" "static RAM (data + bss + noinit)" "$sram of 2048 bytes"
     set -- $stack
     printf "%-52s %s\n" "peak stack, magnetometer calibration (painted)" "$1 bytes ($2 free)"
